@@ -1,0 +1,3 @@
+from showme.cli import main
+
+main()

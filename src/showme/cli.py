@@ -1,0 +1,252 @@
+"""The ``showme`` command: one typer app, each command a thin wrapper over a function."""
+
+from __future__ import annotations
+
+import json
+import sys
+from functools import wraps
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+from showme.errors import ShowmeError
+
+app = typer.Typer(add_completion=False, no_args_is_help=True,
+                  help="Object-agnostic hand-object 3D reconstruction and the SHOWMe benchmark.")
+evaluate_app = typer.Typer(no_args_is_help=True, help="Score poses, hand keypoints or a reconstruction "
+                                                      "against ground truth (docs/metrics.md).")
+import_app = typer.Typer(no_args_is_help=True, help="Import other datasets into the SHOWMe layout.")
+app.add_typer(evaluate_app, name="evaluate")
+app.add_typer(import_app, name="import")
+
+
+def _friendly(fn):
+    """Turn a ShowmeError into a one-line message on stderr and exit code 2."""
+
+    @wraps(fn)
+    def wrapper(*args, **kwargs):
+        try:
+            return fn(*args, **kwargs)
+        except ShowmeError as e:
+            typer.echo(f"showme: error: {e.one_line()}", err=True)
+            raise typer.Exit(2) from None
+
+    return wrapper
+
+
+def _print_json(obj) -> None:
+    sys.stdout.write(json.dumps(obj, indent=1, default=_json_default) + "\n")
+
+
+def _json_default(o):
+    import numpy as np
+
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, (np.floating, np.integer)):
+        return o.item()
+    if isinstance(o, Path):
+        return str(o)
+    raise TypeError(type(o).__name__)
+
+
+@app.command()
+@_friendly
+def demo(out: Path = typer.Option(Path("demo_out"), help="Folder for everything the demo writes."),
+         frames: int = typer.Option(12, help="Frames of the demo sequence.")):
+    """Run everything the toolkit can do so far on a built-in example, and say what was done."""
+    from showme.demo import run_demo
+
+    run_demo(out, frames=frames)
+
+
+@app.command()
+@_friendly
+def info(path: Path = typer.Argument(..., help="A dataset root or one sequence folder."),
+         as_json: bool = typer.Option(False, "--json", help="Print one JSON object.")):
+    """Summarise a dataset or a sequence: frames, poses, meshes and their units, what is missing."""
+    from showme.data.summary import dataset_summary, format_summary
+
+    summary = dataset_summary(path)
+    _print_json(summary) if as_json else typer.echo(format_summary(summary))
+
+
+@app.command()
+@_friendly
+def validate(path: Path = typer.Argument(..., help="A dataset root or one sequence folder."),
+             fast: bool = typer.Option(False, help="Read image headers only (skip full decoding)."),
+             as_json: bool = typer.Option(False, "--json", help="Print one JSON object.")):
+    """Check every file; list each problem with its file. Exit code 1 when there is any."""
+    from showme.data.validate import validate_path
+
+    reports = validate_path(path, decode_images=not fast)
+    n_problems = sum(len(r.problems) for r in reports)
+    if as_json:
+        _print_json({"ok": n_problems == 0, "problems": n_problems,
+                     "sequences": [{"sequence": r.seq_id, "path": str(r.path), "ok": r.ok,
+                                    "problems": [{"file": f, "problem": m} for f, m in r.problems],
+                                    "notes": r.notes} for r in reports]})
+    else:
+        for r in reports:
+            typer.echo(f"{r.seq_id}: {'ok' if r.ok else f'{len(r.problems)} problem(s)'}")
+            for f, m in r.problems:
+                typer.echo(f"  {f}: {m}")
+            for note in r.notes:
+                typer.echo(f"  note: {note}")
+        typer.echo(f"{len(reports)} sequence(s), {n_problems} problem(s)")
+    if n_problems:
+        raise typer.Exit(1)
+
+
+@import_app.command("robovision")
+@_friendly
+def import_robovision_cmd(src: Path = typer.Argument(..., help="The robovision folder, or one scene."),
+                          dst: Path = typer.Argument(..., help="Dataset root to write into.")):
+    """Import Robovision multi-view scenes (12 calibrated cameras -> 12 frames), checked by reprojection."""
+    from showme.importers.robovision import import_robovision
+
+    checks = import_robovision(src, dst)
+    for scene, per in checks.items():
+        ratio = min(c["shifted_error"] / c["error"] for c in per.values())
+        typer.echo(f"{scene}: {len(per)} frames -> {dst / scene}; the reference cloud projects inside every image "
+                   f"({min(c['inside'] for c in per.values()):.0%} or more of its points) and is photo-consistent "
+                   f"across views (error {ratio:.2f}x lower than with a 25 px shift, worst camera)")
+
+
+def _read_transform(path: Path):
+    import numpy as np
+
+    try:
+        data = json.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise ShowmeError("transform file not found", path, "check the path") from None
+    except json.JSONDecodeError:
+        raise ShowmeError("transform file is not JSON", path, "write a 4x4 list or the output of "
+                                                              "`showme evaluate poses --json`") from None
+    if isinstance(data, dict):
+        data = (data.get("alignment") or {}).get("matrix", data.get("matrix"))
+    M = np.asarray(data, dtype=np.float64) if data is not None else np.zeros(0)
+    if M.shape != (4, 4) or not np.all(np.isfinite(M)):
+        raise ShowmeError("transform is not a finite 4x4 matrix", path,
+                          "write a 4x4 list or the output of `showme evaluate poses --json`")
+    return M
+
+
+@evaluate_app.command("recon")
+@_friendly
+def evaluate_recon(pred: Path = typer.Option(..., help="Predicted mesh or point cloud."),
+                   gt: Path = typer.Option(..., help="GT mesh or point cloud (or a sequence folder: its scan)."),
+                   align: str = typer.Option("none", help="none | poses | icp"),
+                   transform: Optional[Path] = typer.Option(None, help="Sim(3) pred->GT: a 4x4 JSON list, or "
+                                                            "the JSON of `showme evaluate poses`."),
+                   icp_scale: bool = typer.Option(False, help="Let ICP estimate a scale."),
+                   samples: int = typer.Option(200_000, help="Samples per surface."),
+                   seed: int = typer.Option(0, help="Sampling seed."),
+                   as_json: bool = typer.Option(False, "--json", help="Print one JSON object.")):
+    """Accuracy, completeness, ratios and F-score (1..15 mm) of a reconstruction."""
+    from showme.data.sequence import is_sequence_dir, open_sequence
+    from showme.evaluate.recon import ReconEvalConfig, evaluate_reconstruction
+
+    if gt.is_dir() and is_sequence_dir(gt):
+        gt = open_sequence(gt).mesh_path("ho")
+    M = _read_transform(transform) if transform is not None else None
+    res = evaluate_reconstruction(pred, gt, ReconEvalConfig(samples=samples, seed=seed, align=align,
+                                                            icp_scale=icp_scale), transform=M)
+    if as_json:
+        _print_json(res)
+        return
+    if not res["reconstructed"]:
+        typer.echo(f"not reconstructed: {res['failure']} (F-score 0)")
+        return
+    typer.echo(f"Acc. {res['acc_cm']:.3f} cm  Comp. {res['comp_cm']:.3f} cm  "
+               f"Acc. ratio@5mm {res['acc_ratio_5mm']:.1f}%  Comp. ratio@5mm {res['comp_ratio_5mm']:.1f}%  "
+               f"F@5mm {res['fscore_5mm']:.1f}%  F@2mm {res['fscore_2mm']:.1f}%")
+
+
+@evaluate_app.command("poses")
+@_friendly
+def evaluate_poses(pred: Path = typer.Option(..., help="Poses file (showme.poses JSON)."),
+                   gt: Path = typer.Option(..., help="The sequence folder with the GT poses."),
+                   max_pairs: Optional[int] = typer.Option(None, help="Use a seeded random subset of this many "
+                                                           "ordered pairs for relative pose quality."),
+                   seed: int = typer.Option(0, help="Seed of the pair subset."),
+                   per_frame: bool = typer.Option(False, help="Include per-frame errors in the JSON."),
+                   as_json: bool = typer.Option(False, "--json", help="Print one JSON object.")):
+    """Rotation / translation error after alignment, detection rate, relative pose quality."""
+    from showme.data.poses_file import read_poses
+    from showme.data.sequence import open_sequence
+    from showme.evaluate.rigid import evaluate_rigid
+
+    seq = open_sequence(gt)
+    pf = read_poses(pred, expected_sequence=seq.seq_id)
+    gt_poses = seq.gt_poses()
+    if not gt_poses:
+        raise ShowmeError("the sequence has no GT poses", seq.path / "icp_res", "evaluate against a sequence with "
+                                                                                 "icp_res/*/f_trans.txt")
+    unknown = [f for f in pf.poses if f not in gt_poses and f not in seq.frame_ids]
+    if pf.poses and len(unknown) == len(pf.poses):
+        raise ShowmeError(f"none of the {len(pf.poses)} frames of the poses file is a frame of {seq.seq_id}", pred,
+                          "pass the poses file of this sequence")
+    res = evaluate_rigid(pf.poses, gt_poses, metric_scale=pf.metric_scale, max_pairs=max_pairs, seed=seed)
+    res["sequence"], res["method"] = seq.seq_id, pf.method
+    if not per_frame:
+        res.pop("per_frame")
+    if as_json:
+        _print_json(res)
+        return
+    rq = res["rel_pose_quality"]
+    rot = "n/a" if res["rot_err_deg"] is None else f"{res['rot_err_deg']:.2f} deg"
+    tr = "n/a" if res["trans_err_m"] is None else f"{res['trans_err_m']:.4f} m"
+    typer.echo(f"{seq.seq_id} [{pf.method}] rot. error {rot}, trans. error {tr}, detection "
+               f"{res['detection_rate']:.1f}%, relative pose quality @2cm&4deg {rq['2cm_4deg']:.1f}% "
+               f"@5cm&10deg {rq['5cm_10deg']:.1f}% @10cm&20deg {rq['10cm_20deg']:.1f}% "
+               f"({'subset of ' if res['pairs']['subset'] else ''}{res['pairs']['pairs_evaluated']} pairs; "
+               f"alignment {res['alignment']['method']}, scale {res['alignment']['scale']:.4f})")
+
+
+@evaluate_app.command("hand")
+@_friendly
+def evaluate_hand_cmd(pred: Path = typer.Option(..., help="Joints file (showme.joints JSON)."),
+                      gt: Path = typer.Option(..., help="The sequence folder with joints/*.json."),
+                      as_json: bool = typer.Option(False, "--json", help="Print one JSON object.")):
+    """MPJPE, PA-MPJPE, PCK@30mm, AUC of the PCK curve (0-100 mm), detection rate."""
+    from showme.data.joints_file import read_joints
+    from showme.data.sequence import open_sequence
+    from showme.evaluate.hand import evaluate_hand
+
+    seq = open_sequence(gt)
+    jf = read_joints(pred, expected_sequence=seq.seq_id)
+    gt_joints = seq.gt_joints()
+    if not gt_joints:
+        raise ShowmeError("the sequence has no GT keypoints", seq.path / "joints", "evaluate against a sequence "
+                                                                                   "with joints/*.json")
+    res = evaluate_hand(jf.joints, gt_joints)
+    res["sequence"], res["method"] = seq.seq_id, jf.method
+    res.pop("per_frame_mpjpe_mm", None)
+    if as_json:
+        _print_json(res)
+        return
+    fmt = (lambda v: "n/a" if v is None else f"{v:.1f} mm")
+    typer.echo(f"{seq.seq_id} [{jf.method}] MPJPE {fmt(res['mpjpe_mm'])}, PA-MPJPE {fmt(res['pa_mpjpe_mm'])}, "
+               f"PCK@30mm {res['pck_30mm']:.1f}%, AUC(0-100mm) {res['auc_0_100mm']:.1f}%, "
+               f"detection {res['detection_rate']:.1f}%")
+
+
+@app.command("render-masks")
+@_friendly
+def render_masks_cmd(sequence: Path = typer.Argument(..., help="A sequence folder with GT poses and meshes."),
+                     overwrite: bool = typer.Option(False, help="Replace existing masks.")):
+    """Render label masks (hand / object) from the registered GT meshes (the release has none)."""
+    from showme.data.masks import render_gt_masks
+
+    written = render_gt_masks(sequence, overwrite=overwrite)
+    typer.echo(f"wrote {len(written)} mask(s) into {Path(sequence) / 'masks'}")
+
+
+def main() -> None:
+    app()
+
+
+if __name__ == "__main__":
+    main()

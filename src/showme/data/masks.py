@@ -1,0 +1,55 @@
+"""Label masks rendered from the registered GT meshes (the release has no masks).
+
+Each frame's hand-object scan (``homesh``) is ray-cast with the frame's GT
+pose; a pixel is ``object`` where the registered object scan is hit at the
+same depth (within ``object_tol_m``), ``hand`` elsewhere on the scan.
+Without an object scan every scan pixel is labelled ``hand`` (the union is
+what silhouette-based reconstruction needs); the arm is not in the scans.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from showme.data import layout as L
+from showme.data.sequence import Sequence, open_sequence
+from showme.data.writer import SequenceWriter
+from showme.errors import ShowmeError
+from showme.geometry.raycast import render_depth_labels
+from showme.log import progress
+
+
+def render_frame_labels(seq: Sequence, fid: str, ho_mesh, obj_mesh=None, object_tol_m: float = 0.005) -> np.ndarray:
+    """``HxW`` uint8 labels of frame ``fid`` (which must have a GT pose)."""
+    T = seq.gt_pose(fid)
+    if T is None:
+        raise ShowmeError(f"frame {fid} has no GT pose", seq.path / L.POSES_DIR, "skip the frame")
+    intr = seq.intrinsics(fid)
+    depth, lab = render_depth_labels([(ho_mesh, L.LABEL_HAND)], intr, T)
+    if obj_mesh is not None:
+        d_obj, l_obj = render_depth_labels([(obj_mesh, L.LABEL_OBJECT)], intr, T)
+        is_obj = (l_obj > 0) & (lab > 0) & (np.abs(d_obj - depth) <= object_tol_m)
+        lab[is_obj] = L.LABEL_OBJECT
+    return lab
+
+
+def render_gt_masks(sequence: str | Path | Sequence, overwrite: bool = False) -> list[Path]:
+    """Write ``masks/<id>.png`` for every frame with a GT pose; existing masks are kept unless ``overwrite``."""
+    seq = sequence if isinstance(sequence, Sequence) else open_sequence(sequence)
+    ho = seq.ho_mesh()
+    if not ho.is_mesh:
+        raise ShowmeError("the hand-object scan is a point cloud; masks need a mesh", seq.mesh_path("ho"),
+                          "provide gt_mesh/ho/homesh.obj")
+    obj = seq.obj_mesh().mesh if seq.has_mesh("obj") else None
+    writer = SequenceWriter(seq.path)
+    written = []
+    for fid in progress(seq.frame_ids, f"rendering masks of {seq.seq_id}"):
+        out = L.mask_path(seq.path, fid)
+        if out.is_file() and not overwrite:
+            continue
+        if seq.gt_pose(fid) is None:
+            continue
+        written.append(writer.write_mask(fid, render_frame_labels(seq, fid, ho.mesh, obj)))
+    return written

@@ -1,0 +1,110 @@
+"""A short human summary of a sequence or a dataset (``showme info``)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from showme.data import layout as L
+from showme.data.sequence import Sequence, open_dataset
+from showme.errors import ShowmeError
+
+
+def sequence_summary(seq: Sequence) -> dict:
+    """Counts and properties of ``seq``, from file names and headers only (plus mesh files)."""
+    out: dict = {
+        "sequence": seq.seq_id,
+        "path": str(seq.path),
+        "frames": len(seq.frame_ids),
+        "poses": len(seq.pose_ids),
+        "frames_without_pose": len(seq.frames_without_pose),
+        "poses_without_frame": len(seq.poses_without_frame),
+        "first_frame": seq.frame_ids[0] if seq.frame_ids else None,
+        "last_frame": seq.frame_ids[-1] if seq.frame_ids else None,
+        "masks": len(L.list_frame_files(seq.path / L.MASKS_DIR, ".png")),
+        "depth": str(seq.depth_dir) if seq.has_depth else None,
+        "joints": len(L.list_frame_files(seq.path / L.JOINTS_DIR, ".json")),
+        "meta": {k: seq.meta[k] for k in ("object", "size_class", "texture_class", "grasp_type") if k in seq.meta}
+        if _safe(lambda: seq.meta) else {},
+    }
+    try:
+        intr = seq.intrinsics()
+        out["intrinsics"] = {"source": seq.intrinsics_source, "per_frame": seq.has_per_frame_intrinsics,
+                             "fx": intr.fx, "fy": intr.fy, "cx": intr.cx, "cy": intr.cy,
+                             "width": intr.width, "height": intr.height}
+    except ShowmeError as e:
+        out["intrinsics"] = {"error": e.one_line()}
+    meshes = {}
+    for which in ("ho", "obj", "hand"):
+        p = seq.mesh_path(which)
+        if not p.is_file():
+            meshes[which] = None
+            continue
+        try:
+            from showme.data.meshes import load_geometry
+
+            g = load_geometry(p, allow_cloud=True)
+            meshes[which] = {"file": str(p.relative_to(seq.path)), "units": g.units,
+                             "kind": "mesh" if g.is_mesh else "point cloud", "vertices": len(g.vertices),
+                             "faces": 0 if g.faces is None else len(g.faces), "extent_m": round(g.extent, 4)}
+        except ShowmeError as e:
+            meshes[which] = {"error": e.one_line()}
+    out["meshes"] = meshes
+    out["missing"] = [name for name, present in (
+        ("rgb frames", bool(seq.frame_ids)), ("poses", bool(seq.pose_ids)), ("hand-object scan", meshes["ho"] is not None),
+        ("object scan", meshes["obj"] is not None), ("hand mesh", meshes["hand"] is not None),
+        ("masks", out["masks"] > 0), ("depth", seq.has_depth), ("joints", out["joints"] > 0),
+        ("intrinsics.json", (seq.path / L.INTRINSICS).is_file()), ("meta.json", (seq.path / L.META).is_file()),
+    ) if not present]
+    return out
+
+
+def _safe(fn) -> bool:
+    try:
+        fn()
+        return True
+    except ShowmeError:
+        return False
+
+
+def dataset_summary(path: str | Path) -> dict:
+    """Summaries of every sequence under ``path`` and their totals."""
+    seqs = open_dataset(path)
+    per = [sequence_summary(s) for s in seqs]
+    return {"path": str(path), "sequences": len(per), "frames": sum(s["frames"] for s in per),
+            "poses": sum(s["poses"] for s in per), "per_sequence": per}
+
+
+def format_summary(summary: dict) -> str:
+    """Plain text for the terminal."""
+    lines = [f"{summary['path']}: {summary['sequences']} sequence(s), {summary['frames']} frames, "
+             f"{summary['poses']} poses"]
+    for s in summary["per_sequence"]:
+        lines.append(f"  {s['sequence']}: {s['frames']} frames ({s['first_frame']}..{s['last_frame']}), "
+                     f"{s['poses']} poses, {s['frames_without_pose']} frame(s) without pose")
+        intr = s["intrinsics"]
+        if "error" in intr:
+            lines.append(f"    intrinsics: {intr['error']}")
+        else:
+            lines.append(f"    intrinsics: {intr['source']}{' (per frame)' if intr['per_frame'] else ''}, "
+                         f"fx={intr['fx']:.2f} fy={intr['fy']:.2f} cx={intr['cx']:.2f} cy={intr['cy']:.2f}, "
+                         f"{intr['width']}x{intr['height']}")
+        for which, m in s["meshes"].items():
+            if m is None:
+                continue
+            if "error" in m:
+                lines.append(f"    {which} mesh: {m['error']}")
+            else:
+                lines.append(f"    {which} mesh: {m['file']} ({m['kind']}, {m['vertices']} vertices, "
+                             f"{m['faces']} faces, file units {m['units']}, extent {m['extent_m']} m)")
+        extras = [f"{s['masks']} masks"] if s["masks"] else []
+        if s["depth"]:
+            extras.append(f"depth in {s['depth']}")
+        if s["joints"]:
+            extras.append(f"{s['joints']} joint files")
+        if s["meta"]:
+            extras.append("meta: " + ", ".join(f"{k}={v}" for k, v in s["meta"].items()))
+        if extras:
+            lines.append("    " + "; ".join(extras))
+        if s["missing"]:
+            lines.append("    missing: " + ", ".join(s["missing"]))
+    return "\n".join(lines)

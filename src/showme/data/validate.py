@@ -1,0 +1,169 @@
+"""Checking a sequence or a dataset: every problem, with the file it is in.
+
+A problem is something a reader or a method will trip on (a corrupt image, a
+pose that is not a rigid matrix, a mask of the wrong size). Frames without a
+pose are normal in the release and are reported as notes, not problems.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+
+
+from showme.data import layout as L
+from showme.data.images import image_size, read_depth, read_label_mask, read_rgb
+from showme.data.sequence import Sequence, open_dataset, read_pose_matrix
+from showme.errors import ShowmeError
+from showme.log import progress
+
+
+@dataclass
+class ValidationReport:
+    """Problems (file, message) and notes of one sequence."""
+
+    seq_id: str
+    path: Path
+    problems: list[tuple[str, str]] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def ok(self) -> bool:
+        return not self.problems
+
+    def add(self, path: Path | str, message: str) -> None:
+        self.problems.append((str(path), message))
+
+    def add_error(self, err: ShowmeError) -> None:
+        self.problems.append((str(err.path) if err.path else str(self.path), err.problem +
+                              (f"; fix: {err.fix}" if err.fix else "")))
+
+
+def validate_sequence(seq: Sequence, decode_images: bool = True) -> ValidationReport:
+    """Check every file of ``seq``. ``decode_images`` fully decodes each frame
+    (slower, finds truncated PNGs); otherwise only headers are read."""
+    rep = ValidationReport(seq.seq_id, seq.path)
+    if not (seq.path / L.RGB_DIR).is_dir():
+        rep.add(seq.path / L.RGB_DIR, "missing rgb/ folder")
+    elif not seq.frame_ids:
+        rep.add(seq.path / L.RGB_DIR, "no frames named <10 digits>.png")
+    if not (seq.path / L.POSES_DIR).is_dir():
+        rep.add(seq.path / L.POSES_DIR, "missing icp_res/ folder (no GT poses)")
+
+    # intrinsics
+    try:
+        seq.intrinsics()
+    except ShowmeError as e:
+        rep.add_error(e)
+
+    # frames
+    sizes: dict[str, tuple[int, int]] = {}
+    for fid in progress(seq.frame_ids, f"checking frames of {seq.seq_id}"):
+        p = seq.rgb_path(fid)
+        try:
+            if decode_images:
+                img = read_rgb(p)
+                sizes[fid] = (img.shape[1], img.shape[0])
+            else:
+                sizes[fid] = image_size(p)
+        except ShowmeError as e:
+            rep.add_error(e)
+    if sizes:
+        common = max(set(sizes.values()), key=list(sizes.values()).count)
+        for fid, s in sizes.items():
+            if s != common:
+                rep.add(seq.rgb_path(fid), f"frame is {s[0]}x{s[1]}, the others are {common[0]}x{common[1]}")
+        try:
+            if not seq.has_per_frame_intrinsics:
+                intr = seq.intrinsics()
+                if (intr.width, intr.height) != common and seq.intrinsics_source == "intrinsics.json":
+                    rep.add(seq.path / L.INTRINSICS,
+                            f"intrinsics are for {intr.width}x{intr.height}, frames are {common[0]}x{common[1]}")
+        except ShowmeError:
+            pass
+
+    # poses
+    for fid, p in seq._pose_files.items():
+        try:
+            read_pose_matrix(p)
+        except ShowmeError as e:
+            rep.add_error(e)
+    if seq.frames_without_pose:
+        rep.notes.append(f"{len(seq.frames_without_pose)} frame(s) without a pose (normal in the release)")
+    if seq.poses_without_frame:
+        rep.notes.append(f"{len(seq.poses_without_frame)} pose(s) without an RGB frame (ignored)")
+
+    # meshes
+    for which, required in (("ho", True), ("obj", False), ("hand", False)):
+        p = seq.mesh_path(which)
+        if not p.is_file():
+            if required:
+                rep.add(p, "missing hand-object GT scan (needed to evaluate reconstructions)")
+            continue
+        try:
+            if which == "obj":
+                seq.obj_mesh()
+            else:
+                from showme.data.meshes import load_geometry
+
+                load_geometry(p, allow_cloud=which == "ho")
+        except ShowmeError as e:
+            rep.add_error(e)
+    try:
+        seq.registration()
+    except ShowmeError as e:
+        rep.add_error(e)
+
+    # extras
+    try:
+        seq.meta
+    except ShowmeError as e:
+        rep.add_error(e)
+    common = max(set(sizes.values()), key=list(sizes.values()).count) if sizes else None
+    for fid in L.list_frame_files(seq.path / L.MASKS_DIR, ".png"):
+        p = L.mask_path(seq.path, fid)
+        try:
+            m = read_label_mask(p)
+            if common and (m.shape[1], m.shape[0]) != common:
+                rep.add(p, f"mask is {m.shape[1]}x{m.shape[0]}, frames are {common[0]}x{common[1]}")
+            if fid not in sizes:
+                rep.add(p, "mask without an RGB frame")
+        except ShowmeError as e:
+            rep.add_error(e)
+    if seq.has_depth:
+        for fid in seq.frame_ids:
+            p = seq.depth_path(fid)
+            if p is None or not p.is_file():
+                continue
+            try:
+                d = read_depth(p)
+                if common and (d.shape[1], d.shape[0]) != common:
+                    rep.add(p, f"depth is {d.shape[1]}x{d.shape[0]}, frames are {common[0]}x{common[1]}")
+            except ShowmeError as e:
+                rep.add_error(e)
+    for fid in L.list_frame_files(seq.path / L.JOINTS_DIR, ".json"):
+        try:
+            seq.joints(fid)
+        except ShowmeError as e:
+            rep.add_error(e)
+    for p in sorted(seq.path.glob("*.json")):
+        try:
+            json.loads(p.read_text())
+        except (json.JSONDecodeError, UnicodeDecodeError):
+            rep.add(p, "not valid JSON")
+    return rep
+
+
+def validate_path(path: str | Path, decode_images: bool = True) -> list[ValidationReport]:
+    """Validate one sequence folder or every sequence of a dataset root."""
+    try:
+        seqs = open_dataset(path)
+    except ShowmeError as e:
+        rep = ValidationReport(Path(path).name, Path(path))
+        rep.add_error(e)
+        return [rep]
+    return [validate_sequence(s, decode_images) for s in seqs]
+
+

@@ -1,0 +1,96 @@
+"""Point-cloud registration for scoring: trimmed ICP (optionally with scale)
+and a coarse global registration (PCA axes, 24 orientations) to start it."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from showme.geometry.procrustes import umeyama
+from showme.geometry.transforms import make_sim3, transform_points
+
+
+def icp(
+    src: np.ndarray,
+    dst: np.ndarray,
+    init: np.ndarray | None = None,
+    with_scale: bool = False,
+    iterations: int = 60,
+    trim: float = 0.9,
+    tol: float = 1e-8,
+    dst_tree: cKDTree | None = None,
+) -> tuple[np.ndarray, float]:
+    """Point-to-point ICP of ``src`` (``Nx3``) onto ``dst`` (``Mx3``).
+
+    Each iteration pairs every transformed source point with its nearest
+    destination point, keeps the ``trim`` fraction of closest pairs (robust to
+    partial overlap) and solves Umeyama (with scale when ``with_scale``).
+    Returns the Sim(3) ``4x4`` mapping src into dst and the RMS distance of the
+    kept pairs (same units as the points).
+    """
+    M = np.eye(4) if init is None else np.asarray(init, dtype=np.float64).copy()
+    tree = dst_tree if dst_tree is not None else cKDTree(dst)
+    prev = np.inf
+    rms = np.inf
+    for _ in range(iterations):
+        moved = transform_points(M, src)
+        d, j = tree.query(moved, workers=-1)
+        keep = d <= np.quantile(d, trim) if trim < 1 else np.ones(len(d), bool)
+        if keep.sum() < 3:
+            break
+        s, R, t = umeyama(moved[keep], dst[j[keep]], with_scale=with_scale)
+        M = make_sim3(s, R, t) @ M
+        rms = float(np.sqrt(np.mean(d[keep] ** 2)))
+        if abs(prev - rms) <= tol * max(rms, 1e-12):
+            break
+        prev = rms
+    d, _ = tree.query(transform_points(M, src), workers=-1)
+    kept = np.sort(d)[: max(3, int(trim * len(d)))]
+    return M, float(np.sqrt(np.mean(kept**2)))
+
+
+def _proper_axis_rotations() -> list[np.ndarray]:
+    """The 24 rotations that map the coordinate axes onto signed coordinate axes."""
+    out = []
+    for perm in itertools.permutations(range(3)):
+        for signs in itertools.product((1, -1), repeat=3):
+            P = np.zeros((3, 3))
+            for r, (c, s) in enumerate(zip(perm, signs)):
+                P[r, c] = s
+            if np.linalg.det(P) > 0:
+                out.append(P)
+    return out
+
+
+def global_registration(
+    src: np.ndarray, dst: np.ndarray, with_scale: bool = True, sample: int = 4000, seed: int = 0
+) -> np.ndarray:
+    """A coarse Sim(3) from ``src`` to ``dst`` without any initial guess.
+
+    Aligns the principal axes in each of the 24 axis-to-axis orientations,
+    scale from the RMS radii (when ``with_scale``), refines each with a short
+    ICP on ``sample`` points, and keeps the one with the lowest trimmed RMS.
+    """
+    rng = np.random.default_rng(seed)
+    s_idx = rng.choice(len(src), size=min(sample, len(src)), replace=False)
+    d_idx = rng.choice(len(dst), size=min(sample, len(dst)), replace=False)
+    S, D = src[s_idx], dst[d_idx]
+    ms, md = S.mean(0), D.mean(0)
+    _, _, Vs = np.linalg.svd(S - ms, full_matrices=False)
+    _, _, Vd = np.linalg.svd(D - md, full_matrices=False)
+    Vs = Vs * np.sign(np.linalg.det(Vs))
+    Vd = Vd * np.sign(np.linalg.det(Vd))
+    scale = 1.0
+    if with_scale:
+        scale = float(np.sqrt(((D - md) ** 2).sum(1).mean() / max(((S - ms) ** 2).sum(1).mean(), 1e-30)))
+    tree = cKDTree(D)
+    best, best_rms = np.eye(4), np.inf
+    for P in _proper_axis_rotations():
+        R = Vd.T @ P @ Vs
+        init = make_sim3(scale, R, md - scale * R @ ms)
+        M, rms = icp(S, D, init, with_scale=with_scale, iterations=15, dst_tree=tree)
+        if rms < best_rms:
+            best, best_rms = M, rms
+    return best

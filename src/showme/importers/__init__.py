@@ -1,0 +1,1 @@
+"""Importers of other datasets into the SHOWMe layout."""
