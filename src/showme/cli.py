@@ -64,23 +64,27 @@ def demo(out: Path = typer.Option(Path("demo_out"), help="Folder for everything 
 @app.command()
 @_friendly
 def info(path: Path = typer.Argument(..., help="A dataset root or one sequence folder."),
+         depth_root: Optional[Path] = typer.Option(None, help="Where <seq_id>/depth/*.xyz.npz live, if not "
+                                                  "beside the RGB or in <root>_depth."),
          as_json: bool = typer.Option(False, "--json", help="Print one JSON object.")):
     """Summarise a dataset or a sequence: frames, poses, meshes and their units, what is missing."""
     from showme.data.summary import dataset_summary, format_summary
 
-    summary = dataset_summary(path)
+    summary = dataset_summary(path, depth_root)
     _print_json(summary) if as_json else typer.echo(format_summary(summary))
 
 
 @app.command()
 @_friendly
 def validate(path: Path = typer.Argument(..., help="A dataset root or one sequence folder."),
+             depth_root: Optional[Path] = typer.Option(None, help="Where <seq_id>/depth/*.xyz.npz live, if not "
+                                                      "beside the RGB or in <root>_depth."),
              fast: bool = typer.Option(False, help="Read image headers only (skip full decoding)."),
              as_json: bool = typer.Option(False, "--json", help="Print one JSON object.")):
     """Check every file; list each problem with its file. Exit code 1 when there is any."""
     from showme.data.validate import validate_path
 
-    reports = validate_path(path, decode_images=not fast)
+    reports = validate_path(path, decode_images=not fast, depth_root=depth_root)
     n_problems = sum(len(r.problems) for r in reports)
     if as_json:
         _print_json({"ok": n_problems == 0, "problems": n_problems,

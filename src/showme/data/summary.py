@@ -66,9 +66,9 @@ def _safe(fn) -> bool:
         return False
 
 
-def dataset_summary(path: str | Path) -> dict:
+def dataset_summary(path: str | Path, depth_root: str | Path | None = None) -> dict:
     """Summaries of every sequence under ``path`` and their totals."""
-    seqs = open_dataset(path)
+    seqs = open_dataset(path, depth_root)
     per = [sequence_summary(s) for s in seqs]
     return {"path": str(path), "sequences": len(per), "frames": sum(s["frames"] for s in per),
             "poses": sum(s["poses"] for s in per), "per_sequence": per}

@@ -156,10 +156,11 @@ def validate_sequence(seq: Sequence, decode_images: bool = True) -> ValidationRe
     return rep
 
 
-def validate_path(path: str | Path, decode_images: bool = True) -> list[ValidationReport]:
+def validate_path(path: str | Path, decode_images: bool = True,
+                  depth_root: str | Path | None = None) -> list[ValidationReport]:
     """Validate one sequence folder or every sequence of a dataset root."""
     try:
-        seqs = open_dataset(path)
+        seqs = open_dataset(path, depth_root)
     except ShowmeError as e:
         rep = ValidationReport(Path(path).name, Path(path))
         rep.add_error(e)
