@@ -237,6 +237,59 @@ def evaluate_hand_cmd(pred: Path = typer.Option(..., help="Joints file (showme.j
                f"detection {res['detection_rate']:.1f}%")
 
 
+@app.command()
+@_friendly
+def synth(out_dir: Path = typer.Argument(..., help="Dataset root to write the sequences into."),
+          preset_name: Optional[str] = typer.Option(None, "--preset", help="demo | bench (see the README)."),
+          sequences: Optional[int] = typer.Option(None, help="Number of sequences."),
+          frames: Optional[int] = typer.Option(None, help="Frames per sequence."),
+          resolution: Optional[str] = typer.Option(None, help="WxH, e.g. 640x360 or 1280x720."),
+          seed: Optional[int] = typer.Option(None, help="Base seed: the same seed gives the same files."),
+          objects: Optional[list[str]] = typer.Option(None, "--objects", help="Object names of the library or "
+                                                      "mesh files (repeat the option)."),
+          depth_noise: Optional[bool] = typer.Option(None, help="RealSense-like depth noise and holes."),
+          motion_blur: Optional[bool] = typer.Option(None, help="Motion blur."),
+          contact_sheet_path: Optional[Path] = typer.Option(None, "--contact-sheet",
+                                                            help="Also write a PNG grid of frames with masks."),
+          overwrite: bool = typer.Option(False, help="Regenerate sequences that already exist.")):
+    """Write SHOWMe-like synthetic sequences with exact ground truth in the release layout."""
+    from dataclasses import replace
+
+    from showme.synth.contact_sheet import contact_sheet
+    from showme.synth.generate import SynthConfig, generate_dataset, preset
+
+    cfg = preset(preset_name) if preset_name else SynthConfig()
+    changes = {}
+    if sequences is not None:
+        changes["sequences"] = sequences
+    if frames is not None:
+        changes["frames"] = frames
+    if seed is not None:
+        changes["seed"] = seed
+    if objects:
+        changes["objects"] = list(objects)
+        changes["specs"] = []
+    if depth_noise is not None:
+        changes["depth_noise"] = depth_noise
+    if motion_blur is not None:
+        changes["motion_blur"] = motion_blur
+    if resolution:
+        try:
+            w, h = (int(v) for v in resolution.lower().split("x"))
+        except ValueError:
+            raise ShowmeError(f"--resolution '{resolution}' is not WxH", None, "write e.g. 640x360") from None
+        if w < 64 or h < 36:
+            raise ShowmeError(f"--resolution {w}x{h} is too small", None, "use at least 64x36")
+        changes.update(width=w, height=h)
+    cfg = replace(cfg, **changes)
+    if cfg.sequences < 1 or cfg.frames < 2:
+        raise ShowmeError("need at least 1 sequence of 2 frames", None, "raise --sequences / --frames")
+    paths = generate_dataset(out_dir, cfg, overwrite=overwrite)
+    typer.echo(f"wrote {len(paths)} sequence(s) of {cfg.frames} frames at {cfg.width}x{cfg.height} into {out_dir}")
+    if contact_sheet_path is not None:
+        typer.echo(f"contact sheet: {contact_sheet(paths, contact_sheet_path)}")
+
+
 @app.command("render-masks")
 @_friendly
 def render_masks_cmd(sequence: Path = typer.Argument(..., help="A sequence folder with GT poses and meshes."),

@@ -56,12 +56,12 @@ def read_label_mask(path: Path) -> np.ndarray:
     return arr.astype(np.uint8)
 
 
-def write_png(path: Path, arr: np.ndarray) -> Path:
-    """Write a uint8 ``HxW`` or ``HxWx3`` array as PNG (deterministic bytes)."""
+def write_png(path: Path, arr: np.ndarray, compress_level: int = 6) -> Path:
+    """Write a uint8 ``HxW`` or ``HxWx3`` array as PNG (deterministic bytes; level 1 is fast, 9 small)."""
     from PIL import Image
 
     path.parent.mkdir(parents=True, exist_ok=True)
-    Image.fromarray(np.ascontiguousarray(arr)).save(path, format="PNG", optimize=False, compress_level=6)
+    Image.fromarray(np.ascontiguousarray(arr)).save(path, format="PNG", optimize=False, compress_level=compress_level)
     return path
 
 

@@ -22,7 +22,8 @@ class SequenceWriter:
     written in ``mesh_units`` ("m" or "mm", the release has both).
     """
 
-    def __init__(self, path: str | Path, mesh_units: str = "m"):
+    def __init__(self, path: str | Path, mesh_units: str = "m", png_level: int = 6):
+        self.png_level = png_level
         self.path = Path(path)
         self.path.mkdir(parents=True, exist_ok=True)
         if mesh_units not in ("m", "mm"):
@@ -30,7 +31,7 @@ class SequenceWriter:
         self.mesh_units = mesh_units
 
     def write_rgb(self, fid: str, rgb: np.ndarray) -> Path:
-        return write_png(L.rgb_path(self.path, fid), np.asarray(rgb, dtype=np.uint8))
+        return write_png(L.rgb_path(self.path, fid), np.asarray(rgb, dtype=np.uint8), self.png_level)
 
     def write_pose(self, fid: str, cam_from_obj: np.ndarray) -> Path:
         p = L.pose_path(self.path, fid)
@@ -39,7 +40,7 @@ class SequenceWriter:
         return p
 
     def write_mask(self, fid: str, labels: np.ndarray) -> Path:
-        return write_png(L.mask_path(self.path, fid), np.asarray(labels, dtype=np.uint8))
+        return write_png(L.mask_path(self.path, fid), np.asarray(labels, dtype=np.uint8), self.png_level)
 
     def write_depth(self, fid: str, depth_m: np.ndarray) -> Path:
         """Depth beside the RGB: ``depth/<id>.npz`` with key ``depth`` (``HxW`` float32 metres)."""
