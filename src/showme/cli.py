@@ -54,7 +54,7 @@ def _json_default(o):
 @app.command()
 @_friendly
 def demo(out: Path = typer.Option(Path("demo_out"), help="Folder for everything the demo writes."),
-         frames: int = typer.Option(12, help="Frames of the demo sequence.")):
+         frames: int = typer.Option(90, help="Frames of the demo sequence.")):
     """Run everything the toolkit can do so far on a built-in example, and say what was done."""
     from showme.demo import run_demo
 

@@ -11,7 +11,7 @@ import numpy as np
 
 PHOTOS = ("astronaut", "coffee", "chelsea", "rocket", "immunohistochemistry", "hubble_deep_field", "colorwheel",
           "retina")
-GRAY_PHOTOS = ("brick", "gravel", "grass", "camera", "moon", "coins", "text", "page")
+GRAY_PHOTOS = ("brick", "gravel", "camera", "coins", "text", "page")  # high-contrast ones only
 BACKGROUNDS = ("coffee", "rocket", "camera", "brick", "stereo_motorcycle")
 #: RGB skin tones (light to dark)
 SKIN_TONES = ((236, 188, 160), (224, 172, 138), (198, 146, 110), (170, 118, 84), (130, 88, 60), (96, 64, 44))

@@ -1,0 +1,1 @@
+"""Stage 1: one rigid transform per frame (methods registered by name)."""
