@@ -41,17 +41,26 @@ COUPLING = np.array([1.0, 1.1, 0.8])
 
 
 class ObjectSDF:
-    """Approximate signed distance to a mesh surface (metres, > 0 outside), from dense samples and normals."""
+    """Approximate signed distance to a mesh surface (metres, > 0 outside), from dense samples and normals.
 
-    def __init__(self, mesh, samples: int = 60_000, seed: int = 0):
+    The magnitude is the distance to the nearest sample; the sign is the majority, over the ``k``
+    nearest samples, of the side of their tangent plane the point is on (robust to the few flipped
+    normals of real scans, far from the surface too).
+    """
+
+    def __init__(self, mesh, samples: int = 60_000, seed: int = 0, k: int = 8):
         pts, normals = sample_triangles(mesh.vertices, mesh.faces, samples, seed)
         self.points, self.normals = pts, normals
         self.tree = cKDTree(pts)
+        self.k = k
 
     def __call__(self, P: np.ndarray) -> np.ndarray:
-        d, j = self.tree.query(np.asarray(P).reshape(-1, 3), workers=-1)
-        side = np.einsum("ij,ij->i", P.reshape(-1, 3) - self.points[j], self.normals[j])
-        return (np.where(side < 0, -d, d)).reshape(np.asarray(P).shape[:-1])
+        P = np.asarray(P, dtype=np.float64)
+        Q = P.reshape(-1, 3)
+        d, j = self.tree.query(Q, k=self.k, workers=-1)
+        side = np.einsum("nkj,nkj->nk", Q[:, None, :] - self.points[j], self.normals[j])
+        outside = np.sum(np.sign(side), axis=1) >= 0
+        return np.where(outside, d[:, 0], -d[:, 0]).reshape(P.shape[:-1])
 
 
 @dataclass
