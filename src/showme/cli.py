@@ -290,6 +290,47 @@ def synth(out_dir: Path = typer.Argument(..., help="Dataset root to write the se
         typer.echo(f"contact sheet: {contact_sheet(paths, contact_sheet_path)}")
 
 
+def _parse_rgb(text: str | None):
+    if text is None:
+        return None
+    try:
+        vals = [float(v) for v in text.split(",")]
+    except ValueError:
+        vals = []
+    if len(vals) != 3 or not all(0 <= v <= 255 for v in vals):
+        raise ShowmeError(f"colour '{text}' is not R,G,B", None, "write three values 0-255, e.g. 30,160,60")
+    return vals
+
+
+@app.command()
+@_friendly
+def poses(sequence: Path = typer.Argument(..., help="A sequence folder."),
+          method: str = typer.Option(..., help="gt | hand | hand-median | hand-fixed | hand-smooth"),
+          out: Optional[Path] = typer.Option(None, help="Poses file to write (default: "
+                                             "estimates/<seq_id>/poses_<method>.json)."),
+          masks: str = typer.Option("auto", help="Hand-object masks: auto | sequence | background | gt."),
+          hand: str = typer.Option("auto", help="Which hand holds the object: auto | right | left."),
+          sleeve_color: Optional[str] = typer.Option(None, help="Sleeve colour R,G,B (default: estimated)."),
+          force: bool = typer.Option(False, help="Recompute even if the poses file exists with the same settings."),
+          as_json: bool = typer.Option(False, "--json", help="Print one JSON object.")):
+    """Stage 1: one rigid transform (cam_from_obj) per frame, written as a poses file."""
+    from showme.poses.base import get_method
+    from showme.poses.run import estimate_poses
+
+    conf = {}
+    m_default = get_method(method).default_conf
+    for key, val in (("masks", masks), ("hand", hand), ("sleeve_rgb", _parse_rgb(sleeve_color))):
+        if key in m_default and val != m_default[key]:
+            conf[key] = val
+    pf, path = estimate_poses(sequence, method, out, conf, force=force)
+    summary = {"sequence": pf.sequence, "method": pf.method, "poses_file": str(path), "frames": len(pf.poses),
+               "estimated": pf.num_estimated, "metric_scale": pf.metric_scale, "seconds": pf.info.get("seconds")}
+    if as_json:
+        _print_json(summary)
+    else:
+        typer.echo(f"{pf.sequence} [{pf.method}]: {pf.num_estimated}/{len(pf.poses)} frames with a pose -> {path}")
+
+
 @app.command("render-masks")
 @_friendly
 def render_masks_cmd(sequence: Path = typer.Argument(..., help="A sequence folder with GT poses and meshes."),

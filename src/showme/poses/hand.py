@@ -1,0 +1,231 @@
+"""Hand-keypoint routes to the rigid transforms (metric scale): ``hand``, ``hand-median``,
+``hand-fixed``, ``hand-smooth``.
+
+All start from the MediaPipe detections of every frame (2-D keypoints and hand-centred 3-D
+keypoints), run on a crop around the hand-object mask, cached per sequence and settings.
+
+- ``hand``: PnP (warm-started from the previous frame) places each frame's 3-D keypoints in the
+  camera; a rigid Procrustes (scale 1) of a reference frame's camera keypoints onto each frame's
+  gives that frame's transform. The reference is the medoid frame (the one that fits the others
+  best); the object frame is its camera frame.
+- ``hand-median``: the same after a median filter over a sliding window of 5 frames on the 2-D and
+  3-D keypoint sequences.
+- ``hand-fixed``: one hand shape for the whole sequence (the grasp is rigid): the per-joint median
+  of every frame's 3-D keypoints after aligning them to the first; each frame's transform is the
+  PnP of that shape on its 2-D keypoints. The object frame is the shape's.
+- ``hand-smooth``: ``hand-fixed`` followed by a robust smoother on SE(3) (outliers against a
+  sliding median rejected, then Gaussian-weighted averaging of rotations and translations, gaps
+  filled by interpolation).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+
+import numpy as np
+
+from showme.data.joints_file import JointsFile
+from showme.data.poses_file import PosesFile
+from showme.data.sequence import Sequence
+from showme.geometry.pnp import solve_pnp
+from showme.geometry.procrustes import umeyama
+from showme.geometry.transforms import make_transform, transform_points
+from showme.log import logger, progress
+from showme.poses.base import PoseMethod, register
+from showme.poses.detector import HandDetector, mask_roi
+from showme.poses.masks import MaskSource
+from showme.poses.smoothing import smooth_poses
+
+DETECTION_CONF = {"masks": "auto", "hand": "auto", "video": True, "crop_size": 256, "sleeve_rgb": None}
+
+
+def detect_sequence(seq: Sequence, conf: dict, work_dir: Path | None = None) -> dict[str, dict | None]:
+    """Per frame: ``{"px": 21x2, "world": 21x3, "score": float}`` or ``None``; cached in ``work_dir``."""
+    key = {k: conf[k] for k in DETECTION_CONF}
+    digest = hashlib.sha1(json.dumps({"seq": seq.seq_id, "frames": seq.frame_ids, **key}, sort_keys=True,
+                                     default=str).encode()).hexdigest()[:12]
+    cache = None if work_dir is None else Path(work_dir) / f"detections_{digest}.json"
+    if cache is not None and cache.is_file():
+        data = json.loads(cache.read_text())
+        return {f: (None if d is None else {"px": np.asarray(d["px"]), "world": np.asarray(d["world"]),
+                                             "score": d["score"]}) for f, d in data.items()}
+    masks = MaskSource(seq, conf["masks"], conf["sleeve_rgb"])
+    out: dict[str, dict | None] = {}
+    hand = None if conf["hand"] == "auto" else conf["hand"]
+    with HandDetector(video=conf["video"], hand=hand) as det:
+        for fid in progress(seq.frame_ids, f"detecting hand keypoints in {seq.seq_id}"):
+            m = masks(fid)
+            roi = mask_roi(m) if m is not None else None
+            d = det.detect(seq.rgb(fid), roi=roi, crop_size=conf["crop_size"])
+            out[fid] = None if d is None else {"px": d.keypoints_px, "world": d.keypoints_world, "score": d.score}
+    if cache is not None:
+        cache.parent.mkdir(parents=True, exist_ok=True)
+        cache.write_text(json.dumps({f: (None if d is None else {"px": d["px"].tolist(), "world": d["world"].tolist(),
+                                                                  "score": d["score"]}) for f, d in out.items()}))
+    return out
+
+
+def median_filter_keypoints(dets: dict[str, dict | None], frames: list[str], window: int = 5) -> dict:
+    """Sliding-window (``window`` frames, centred) median of the 2-D and 3-D keypoints; frames without
+    a detection stay without one and are left out of their neighbours' windows."""
+    out = {}
+    half = window // 2
+    for i, f in enumerate(frames):
+        if dets.get(f) is None:
+            out[f] = None
+            continue
+        near = [dets[g] for g in frames[max(0, i - half):i + half + 1] if dets.get(g) is not None]
+        out[f] = {"px": np.median([d["px"] for d in near], axis=0),
+                  "world": np.median([d["world"] for d in near], axis=0), "score": dets[f]["score"]}
+    return out
+
+
+def camera_keypoints(dets: dict, frames: list[str], K_of) -> dict[str, np.ndarray | None]:
+    """Each frame's 3-D keypoints placed in the camera by PnP (warm-started from the previous frame)."""
+    out, prev = {}, None
+    for f in frames:
+        d = dets.get(f)
+        if d is None:
+            out[f] = None
+            continue
+        T = solve_pnp(d["world"], d["px"], K_of(f), init_cam_from_obj=prev)
+        if T is None or T[2, 3] <= 0:
+            T = solve_pnp(d["world"], d["px"], K_of(f))
+        if T is None or T[2, 3] <= 0:
+            out[f] = None
+            continue
+        out[f] = transform_points(T, d["world"])
+        prev = T
+    return out
+
+
+def procrustes_track(keypoints: dict[str, np.ndarray | None], frames: list[str],
+                     candidates: int = 40) -> dict[str, np.ndarray | None]:
+    """``cam_from_obj`` per frame: rigid Procrustes (scale 1) of a reference frame's camera keypoints onto
+    each frame's. The reference is the medoid: among up to ``candidates`` evenly spaced detected frames,
+    the one whose keypoints fit the others best (median Procrustes residual), so that one bad detection
+    cannot be the reference."""
+    have = [f for f in frames if keypoints.get(f) is not None]
+    out = {f: None for f in frames}
+    if not have:
+        return out
+    pool = [have[int(i)] for i in np.linspace(0, len(have) - 1, min(candidates, len(have)))]
+
+    def residual(a, b):
+        _, R, t = umeyama(keypoints[a], keypoints[b], with_scale=False)
+        return float(np.sqrt(np.mean(np.sum((keypoints[a] @ R.T + t - keypoints[b]) ** 2, axis=1))))
+
+    ref = min(pool, key=lambda a: np.median([residual(a, b) for b in pool if b != a] or [0.0]))
+    X = keypoints[ref]
+    for f in have:
+        _, R, t = umeyama(X, keypoints[f], with_scale=False)
+        out[f] = make_transform(R, t)
+    return out
+
+
+def fixed_shape(dets: dict, frames: list[str]) -> np.ndarray | None:
+    """The sequence's one hand shape (21x3, metres): per-joint median of every frame's 3-D keypoints
+    rigidly aligned to the first frame's, iterated once against the median."""
+    W = [dets[f]["world"] for f in frames if dets.get(f) is not None]
+    if not W:
+        return None
+    ref = W[0]
+    for _ in range(2):
+        aligned = []
+        for X in W:
+            s, R, t = umeyama(X, ref, with_scale=False)
+            aligned.append(X @ R.T + t)
+        ref = np.median(aligned, axis=0)
+    return ref - ref.mean(0)
+
+
+def fixed_shape_track(dets: dict, frames: list[str], K_of, shape: np.ndarray) -> dict[str, np.ndarray | None]:
+    """``cam_from_obj`` per frame: PnP of the fixed shape on the frame's 2-D keypoints (warm-started)."""
+    out, prev = {}, None
+    for f in frames:
+        d = dets.get(f)
+        if d is None:
+            out[f] = None
+            continue
+        T = solve_pnp(shape, d["px"], K_of(f), init_cam_from_obj=prev)
+        if T is None or T[2, 3] <= 0:
+            T = solve_pnp(shape, d["px"], K_of(f))
+        out[f] = T if T is not None and T[2, 3] > 0 else None
+        prev = out[f] if out[f] is not None else prev
+    return out
+
+
+class _HandBase(PoseMethod):
+    metric_scale = True
+    default_conf = dict(DETECTION_CONF)
+
+    def detections(self, seq: Sequence, work_dir) -> dict:
+        return detect_sequence(seq, self.conf, work_dir)
+
+    def joints_file(self, seq: Sequence, work_dir) -> JointsFile:
+        """The detector's keypoints in the camera frame (for ``showme evaluate hand``)."""
+        dets = self.detections(seq, work_dir)
+        cam = camera_keypoints(dets, seq.frame_ids, lambda f: seq.intrinsics(f).K)
+        return JointsFile(seq.seq_id, "mediapipe", cam,
+                          {f: (None if d is None else d["px"]) for f, d in dets.items()},
+                          settings={k: self.conf[k] for k in DETECTION_CONF})
+
+    def _finish(self, seq: Sequence, poses: dict, dets: dict, extra: dict | None = None) -> PosesFile:
+        n_det = sum(d is not None for d in dets.values())
+        logger.info("%s [%s]: hand found in %d/%d frames, %d poses", seq.seq_id, self.name, n_det, len(dets),
+                    sum(T is not None for T in poses.values()))
+        return PosesFile(seq.seq_id, self.name, {f: poses.get(f) for f in seq.frame_ids}, True,
+                         settings={"method": self.name, **{k: v for k, v in self.conf.items()}},
+                         info={"frames_with_hand": n_det, **(extra or {})})
+
+
+@register
+class Hand(_HandBase):
+    name = "hand"
+
+    def estimate(self, seq: Sequence, work_dir=None) -> PosesFile:
+        dets = self.detections(seq, work_dir)
+        cam = camera_keypoints(dets, seq.frame_ids, lambda f: seq.intrinsics(f).K)
+        return self._finish(seq, procrustes_track(cam, seq.frame_ids), dets)
+
+
+@register
+class HandMedian(_HandBase):
+    name = "hand-median"
+    default_conf = {**DETECTION_CONF, "window": 5}
+
+    def estimate(self, seq: Sequence, work_dir=None) -> PosesFile:
+        dets = median_filter_keypoints(self.detections(seq, work_dir), seq.frame_ids, self.conf["window"])
+        cam = camera_keypoints(dets, seq.frame_ids, lambda f: seq.intrinsics(f).K)
+        return self._finish(seq, procrustes_track(cam, seq.frame_ids), dets)
+
+
+@register
+class HandFixed(_HandBase):
+    name = "hand-fixed"
+
+    def estimate(self, seq: Sequence, work_dir=None) -> PosesFile:
+        dets = self.detections(seq, work_dir)
+        shape = fixed_shape(dets, seq.frame_ids)
+        poses = {} if shape is None else fixed_shape_track(dets, seq.frame_ids, lambda f: seq.intrinsics(f).K, shape)
+        return self._finish(seq, poses, dets, {"hand_shape": None if shape is None else shape.tolist()})
+
+
+@register
+class HandSmooth(_HandBase):
+    name = "hand-smooth"
+    default_conf = {**DETECTION_CONF, "sigma_frames": 2.0, "window": 9, "outlier_deg": 20.0, "outlier_m": 0.05}
+
+    def estimate(self, seq: Sequence, work_dir=None) -> PosesFile:
+        dets = self.detections(seq, work_dir)
+        shape = fixed_shape(dets, seq.frame_ids)
+        if shape is None:
+            return self._finish(seq, {}, dets)
+        raw = fixed_shape_track(dets, seq.frame_ids, lambda f: seq.intrinsics(f).K, shape)
+        smoothed, n_out = smooth_poses(raw, seq.frame_ids, sigma=self.conf["sigma_frames"],
+                                       window=self.conf["window"], outlier_deg=self.conf["outlier_deg"],
+                                       outlier_m=self.conf["outlier_m"])
+        return self._finish(seq, smoothed, dets, {"outliers_rejected": n_out,
+                                                  "hand_shape": shape.tolist()})

@@ -1,0 +1,115 @@
+"""Hand-object masks for stage 1 and 2, by the first source that applies.
+
+1. ``sequence``: the sequence's own label masks (hand 1 + object 2; the arm is left out);
+2. ``background``: a static-background model: the camera does not move, so the per-pixel median
+   of a subset of frames is the background; a pixel is foreground when its colour is far from it,
+   minus the sleeve (pixels near the sleeve colour, given or estimated as the dominant colour of
+   the foreground where it meets the image border), cleaned by a morphological opening, keeping
+   the largest connected component;
+3. ``gt`` (only when asked): rendered from the GT scan with the GT poses (a real user has no scan).
+
+Depth-based segmentation (the annotation pipeline) is not built yet; sequences with depth and no
+masks use the background model.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from showme.data.layout import LABEL_HAND, LABEL_OBJECT
+from showme.data.sequence import Sequence
+from showme.errors import ShowmeError
+from showme.log import logger
+
+MASK_SOURCES = ("auto", "sequence", "background", "gt")
+
+
+@dataclass
+class BackgroundModel:
+    """Per-pixel median background (``HxWx3`` float32) and the sleeve colour (RGB) removed from the foreground."""
+
+    background: np.ndarray
+    sleeve_rgb: np.ndarray | None
+    threshold: float = 30.0
+    sleeve_threshold: float = 45.0
+
+    def mask(self, rgb: np.ndarray) -> np.ndarray:
+        import cv2
+
+        img = rgb.astype(np.float32)
+        fg = np.linalg.norm(img - self.background, axis=2) > self.threshold
+        if self.sleeve_rgb is not None:
+            fg &= np.linalg.norm(img - self.sleeve_rgb, axis=2) > self.sleeve_threshold
+        fg = cv2.morphologyEx(fg.astype(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
+        n, lab, stats, _ = cv2.connectedComponentsWithStats(fg, connectivity=8)
+        if n <= 1:
+            return np.zeros(fg.shape, bool)
+        keep = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+        return lab == keep
+
+
+def fit_background(seq: Sequence, samples: int = 40, sleeve_rgb=None) -> BackgroundModel:
+    """The background model of ``seq`` from ``samples`` evenly spaced frames."""
+    ids = seq.frame_ids
+    if len(ids) < 5:
+        raise ShowmeError(f"only {len(ids)} frames: too few for a background model", seq.path / "rgb",
+                          "give masks (masks/*.png) or use --masks gt")
+    pick = [ids[int(i)] for i in np.linspace(0, len(ids) - 1, min(samples, len(ids)))]
+    stack = np.stack([seq.rgb(f) for f in pick]).astype(np.float32)
+    bg = np.median(stack, axis=0)
+    model = BackgroundModel(bg, None if sleeve_rgb is None else np.asarray(sleeve_rgb, np.float32))
+    if sleeve_rgb is None:
+        model.sleeve_rgb = estimate_sleeve_color(stack, bg, model.threshold)
+    moving = np.mean([np.mean(np.linalg.norm(f - bg, axis=2) > model.threshold) for f in stack])
+    if moving < 0.002:
+        raise ShowmeError("the frames hardly change: nothing moves in front of the camera", seq.path / "rgb",
+                          "film the hand turning the object, or give masks")
+    return model
+
+
+def estimate_sleeve_color(frames: np.ndarray, bg: np.ndarray, threshold: float) -> np.ndarray | None:
+    """The median colour of foreground pixels on the image border (where the forearm enters)."""
+    border = np.zeros(bg.shape[:2], bool)
+    border[:4], border[-4:], border[:, :4], border[:, -4:] = True, True, True, True
+    cols = []
+    for f in frames:
+        fg = (np.linalg.norm(f - bg, axis=2) > threshold) & border
+        if fg.sum() > 10:
+            cols.append(f[fg])
+    if not cols:
+        return None
+    return np.median(np.concatenate(cols), axis=0).astype(np.float32)
+
+
+class MaskSource:
+    """Hand-object masks of one sequence from the chosen source (``auto``: the first that applies)."""
+
+    def __init__(self, seq: Sequence, source: str = "auto", sleeve_rgb=None):
+        if source not in MASK_SOURCES:
+            raise ShowmeError(f"unknown mask source '{source}'", None, f"use one of {', '.join(MASK_SOURCES)}")
+        self.seq = seq
+        if source == "auto":
+            source = "sequence" if seq.has_masks else "background"
+        if source == "sequence" and not seq.has_masks:
+            raise ShowmeError("the sequence has no masks/ folder", seq.path, "use --masks background or gt")
+        self.source = source
+        self._bg = fit_background(seq, sleeve_rgb=sleeve_rgb) if source == "background" else None
+        self._gt = None
+        if source == "gt":
+            self._gt = (seq.ho_mesh().mesh, seq.obj_mesh().mesh if seq.has_mesh("obj") else None)
+        logger.info("%s: hand-object masks from %s", seq.seq_id, source)
+
+    def __call__(self, fid: str) -> np.ndarray | None:
+        """``HxW`` bool hand-object mask of frame ``fid`` (``None`` when the source has none for it)."""
+        if self.source == "sequence":
+            m = self.seq.mask(fid)
+            return None if m is None else np.isin(m, (LABEL_HAND, LABEL_OBJECT))
+        if self.source == "background":
+            return self._bg.mask(self.seq.rgb(fid))
+        from showme.data.masks import render_frame_labels
+
+        if self.seq.gt_pose(fid) is None:
+            return None
+        return render_frame_labels(self.seq, fid, *self._gt) > 0

@@ -1,0 +1,53 @@
+"""Running a stage-1 method on a sequence: ``showme poses``.
+
+Writes the poses file (``showme.poses`` JSON) and, for the hand methods, the detector's keypoints as a
+joints file beside it (``<poses file stem>.joints.json``). A poses file that already exists with the
+same method and settings is reused.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+from showme.data.joints_file import write_joints
+from showme.data.poses_file import PosesFile, read_poses, write_poses
+from showme.data.sequence import Sequence, open_sequence
+from showme.errors import ShowmeError
+from showme.log import logger
+from showme.poses.base import get_method
+
+
+def default_output(seq: Sequence, method: str) -> Path:
+    return Path("estimates") / seq.seq_id / f"poses_{method}.json"
+
+
+def estimate_poses(sequence: str | Path | Sequence, method: str, out: str | Path | None = None,
+                   conf: dict | None = None, force: bool = False) -> tuple[PosesFile, Path]:
+    """Estimate (or reuse) the poses of ``sequence`` with ``method``; returns the file and its path."""
+    seq = sequence if isinstance(sequence, Sequence) else open_sequence(sequence)
+    m = get_method(method, conf)
+    out = Path(out) if out is not None else default_output(seq, method)
+    settings = {"method": m.name, **m.conf}
+    if out.is_file() and not force:
+        try:
+            old = read_poses(out, expected_sequence=seq.seq_id)
+            if old.method == m.name and _same(old.settings, settings):
+                logger.info("%s: reusing %s (same settings)", seq.seq_id, out)
+                return old, out
+        except ShowmeError:
+            pass
+    t0 = time.time()
+    pf = m.estimate(seq, out.parent)
+    pf.info["seconds"] = round(time.time() - t0, 2)
+    pf.settings = settings
+    write_poses(out, pf)
+    if hasattr(m, "joints_file"):
+        write_joints(out.with_name(out.stem + ".joints.json"), m.joints_file(seq, out.parent))
+    return pf, out
+
+
+def _same(a: dict, b: dict) -> bool:
+    import json
+
+    return json.dumps(a, sort_keys=True, default=str) == json.dumps(b, sort_keys=True, default=str)
