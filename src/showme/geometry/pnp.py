@@ -45,10 +45,13 @@ def solve_pnp(
         idx = inliers.reshape(-1)
         ok, rvec, tvec = cv2.solvePnP(X[idx], x[idx], K, None, rvec, tvec, True, flags=cv2.SOLVEPNP_ITERATIVE)
     else:
-        if not use_guess and len(X) < 6:
+        if use_guess:
+            ok, rvec, tvec = cv2.solvePnP(X, x, K, None, rvec, tvec, True, flags=cv2.SOLVEPNP_ITERATIVE)
+        if not use_guess or not ok or float(np.asarray(tvec).reshape(3)[2]) <= 0:
+            # SQPnP is globally optimal (no local minimum behind the camera), then refined by LM
             ok, rvec, tvec = cv2.solvePnP(X, x, K, None, flags=cv2.SOLVEPNP_SQPNP)
-        else:
-            ok, rvec, tvec = cv2.solvePnP(X, x, K, None, rvec, tvec, use_guess, flags=cv2.SOLVEPNP_ITERATIVE)
+            if ok:
+                ok, rvec, tvec = cv2.solvePnP(X, x, K, None, rvec, tvec, True, flags=cv2.SOLVEPNP_ITERATIVE)
     if not ok or not np.all(np.isfinite(rvec)) or not np.all(np.isfinite(tvec)):
         return None
     return make_transform(rotvec_to_matrix(np.asarray(rvec).reshape(3)), np.asarray(tvec).reshape(3))

@@ -13,7 +13,7 @@ import numpy as np
 def _t(x):
     import torch
 
-    return torch.as_tensor(np.asarray(x, dtype=np.float64))
+    return torch.as_tensor(np.array(x, dtype=np.float64))
 
 
 def rotvec_to_matrix(rotvec: np.ndarray) -> np.ndarray:

@@ -43,7 +43,7 @@ def register(cls: type[PoseMethod]) -> type[PoseMethod]:
 
 
 def _load_builtin() -> None:
-    from showme.poses import gt, hand  # noqa: F401 - importing registers them
+    from showme.poses import gt, hand, hybrid, sfm  # noqa: F401 - importing registers them
 
 
 def method_names() -> list[str]:

@@ -6,7 +6,8 @@
    minus the sleeve (pixels near the sleeve colour, given or estimated as the dominant colour of
    the foreground where it meets the image border), cleaned by a morphological opening, keeping
    the largest connected component;
-3. ``gt`` (only when asked): rendered from the GT scan with the GT poses (a real user has no scan).
+3. ``gt`` (only when asked): rendered from the GT scan with the GT poses (a real user has no scan);
+``none`` (only when asked) uses every pixel (a static multi-camera scene, where nothing moves).
 
 Depth-based segmentation (the annotation pipeline) is not built yet; sequences with depth and no
 masks use the background model.
@@ -23,7 +24,7 @@ from showme.data.sequence import Sequence
 from showme.errors import ShowmeError
 from showme.log import logger
 
-MASK_SOURCES = ("auto", "sequence", "background", "gt")
+MASK_SOURCES = ("auto", "sequence", "background", "gt", "none")
 
 
 @dataclass
@@ -108,6 +109,8 @@ class MaskSource:
             return None if m is None else np.isin(m, (LABEL_HAND, LABEL_OBJECT))
         if self.source == "background":
             return self._bg.mask(self.seq.rgb(fid))
+        if self.source == "none":
+            return None
         from showme.data.masks import render_frame_labels
 
         if self.seq.gt_pose(fid) is None:

@@ -1,0 +1,158 @@
+"""``sfm``: COLMAP structure-from-motion (pycolmap, CPU SIFT) on the hand-object pixels.
+
+- images are contrast-normalised (CLAHE on the lightness) so that dark, low-contrast frames still
+  give features; SIFT runs only inside the hand-object masks (pycolmap's ``mask_path``), dilated a
+  little;
+- one shared pinhole camera with the known intrinsics, fixed (one camera per frame when the sequence
+  has per-frame intrinsics);
+- exhaustive matching for short sequences (up to ``exhaustive_max_frames``), else sequential matching
+  with ``overlap`` neighbours (plus quadratic overlap); loop detection is off (it needs a vocabulary
+  file from the internet);
+- incremental mapping with several models allowed; the largest model wins; frames it does not
+  register are ``null``. The scale is unknown (``metric_scale: false``); the other models are kept
+  in the poses file's ``info`` (for the hybrid method).
+A failed reconstruction (no model) is a poses file with every frame ``null`` and the reason in
+``info.failure``, not an exception.
+"""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import numpy as np
+
+from showme.data.poses_file import PosesFile
+from showme.data.sequence import Sequence
+from showme.errors import ShowmeError
+from showme.geometry.transforms import make_transform
+from showme.log import logger, progress
+from showme.poses.base import PoseMethod, register
+from showme.poses.masks import MaskSource
+
+
+def normalise_contrast(rgb: np.ndarray, clip: float = 3.0) -> np.ndarray:
+    """CLAHE on the lightness channel (``HxWx3`` uint8 in and out)."""
+    import cv2
+
+    lab = cv2.cvtColor(rgb, cv2.COLOR_RGB2LAB)
+    lab[..., 0] = cv2.createCLAHE(clipLimit=clip, tileGridSize=(8, 8)).apply(lab[..., 0])
+    return cv2.cvtColor(lab, cv2.COLOR_LAB2RGB)
+
+
+def _import_pycolmap():
+    try:
+        import pycolmap
+    except ImportError as e:
+        raise ShowmeError(f"pycolmap is not installed ({e})", None, "run scripts/setup.sh (pycolmap==4.2.1)") from None
+    return pycolmap
+
+
+@register
+class StructureFromMotion(PoseMethod):
+    name = "sfm"
+    metric_scale = False
+    default_conf = {"masks": "auto", "sleeve_rgb": None, "normalise": True, "max_num_features": 4096,
+                    "peak_threshold": 0.0033, "mask_dilate_px": 7, "exhaustive_max_frames": 60, "overlap": 12,
+                    "min_model_size": 3, "num_threads": -1, "seed": 0, "clahe_clip": 3.0,
+                    "domain_size_pooling": False, "estimate_affine_shape": False, "guided_matching": False, "init_min_num_inliers": 100, "abs_pose_min_num_inliers": 30,
+                    "min_num_matches": 15}
+
+    def estimate(self, seq: Sequence, work_dir=None) -> PosesFile:
+        import cv2
+
+        pycolmap = _import_pycolmap()
+        c = self.conf
+        work = Path(work_dir or ".") / f"sfm_{seq.seq_id}"
+        if work.exists():
+            shutil.rmtree(work)
+        img_dir, mask_dir = work / "images", work / "masks"
+        img_dir.mkdir(parents=True)
+        mask_dir.mkdir()
+        masks = MaskSource(seq, c["masks"], c["sleeve_rgb"])
+        kernel = np.ones((2 * c["mask_dilate_px"] + 1,) * 2, np.uint8)
+        names = []
+        for fid in progress(seq.frame_ids, f"preparing {seq.seq_id} for SfM"):
+            rgb = seq.rgb(fid)
+            if c["normalise"]:
+                rgb = normalise_contrast(rgb, c["clahe_clip"])
+            name = f"{fid}.png"
+            cv2.imwrite(str(img_dir / name), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
+            m = masks(fid)
+            if m is not None:
+                m = cv2.dilate(m.astype(np.uint8), kernel) * 255
+                cv2.imwrite(str(mask_dir / f"{name}.png"), m)
+            names.append(name)
+        db = work / "database.db"
+        sift = pycolmap.SiftExtractionOptions()
+        sift.max_num_features = c["max_num_features"]
+        sift.peak_threshold = c["peak_threshold"]
+        sift.domain_size_pooling = c["domain_size_pooling"]
+        sift.estimate_affine_shape = c["estimate_affine_shape"]
+        ext = pycolmap.FeatureExtractionOptions()
+        ext.sift = sift
+        ext.num_threads = c["num_threads"]
+        ext.use_gpu = False
+        per_frame = seq.has_per_frame_intrinsics
+        groups = [[n] for n in names] if per_frame else [names]
+        for group in groups:
+            intr = seq.intrinsics(group[0][:-4])
+            reader = pycolmap.ImageReaderOptions()
+            reader.camera_model = "PINHOLE"
+            reader.camera_params = f"{intr.fx},{intr.fy},{intr.cx},{intr.cy}"
+            if masks.source != "none":
+                reader.mask_path = str(mask_dir)
+            pycolmap.extract_features(db, img_dir, image_names=group,
+                                      camera_mode=pycolmap.CameraMode.PER_IMAGE if per_frame
+                                      else pycolmap.CameraMode.SINGLE,
+                                      reader_options=reader, extraction_options=ext, device=pycolmap.Device.cpu)
+        match = pycolmap.FeatureMatchingOptions()
+        match.use_gpu = False
+        match.num_threads = c["num_threads"]
+        match.guided_matching = c["guided_matching"]
+        if len(names) <= c["exhaustive_max_frames"]:
+            pycolmap.match_exhaustive(db, matching_options=match, device=pycolmap.Device.cpu)
+            pairing = "exhaustive"
+        else:
+            pair = pycolmap.SequentialPairingOptions()
+            pair.overlap = c["overlap"]
+            pair.quadratic_overlap = True
+            pair.loop_detection = False
+            pycolmap.match_sequential(db, matching_options=match, pairing_options=pair, device=pycolmap.Device.cpu)
+            pairing = f"sequential (overlap {c['overlap']}, quadratic)"
+        opts = pycolmap.IncrementalPipelineOptions()
+        opts.ba_refine_focal_length = False
+        opts.ba_refine_principal_point = False
+        opts.ba_refine_extra_params = False
+        opts.multiple_models = True
+        opts.min_model_size = c["min_model_size"]
+        opts.num_threads = c["num_threads"]
+        opts.random_seed = c["seed"]
+        opts.min_num_matches = c["min_num_matches"]
+        opts.mapper.init_min_num_inliers = c["init_min_num_inliers"]
+        opts.mapper.abs_pose_min_num_inliers = c["abs_pose_min_num_inliers"]
+        logger.info("%s: incremental mapping of %d frames (%s matching)", seq.seq_id, len(names), pairing)
+        recs = pycolmap.incremental_mapping(db, img_dir, work / "models", opts)
+        models = []
+        for rec in (recs or {}).values():
+            poses = {}
+            for image in rec.images.values():
+                if not image.has_pose:
+                    continue
+                M = np.asarray(image.cam_from_world().matrix())
+                poses[Path(image.name).stem] = make_transform(M[:3, :3], M[:3, 3])
+            if poses:
+                models.append(poses)
+        models.sort(key=len, reverse=True)
+        info = {"pairing": pairing, "num_models": len(models), "model_sizes": [len(m) for m in models],
+                "other_models": [{f: T.tolist() for f, T in m.items()} for m in models[1:]]}
+        if not models:
+            info["failure"] = "no model: too few features or matches (texture-less object, or bad masks)"
+            logger.warning("%s [sfm]: %s", seq.seq_id, info["failure"])
+            best = {}
+        else:
+            best = models[0]
+            logger.info("%s [sfm]: %d model(s), the largest registers %d/%d frames", seq.seq_id, len(models),
+                        len(best), len(names))
+        return PosesFile(seq.seq_id, self.name, {f: best.get(f) for f in seq.frame_ids}, False,
+                         settings={"method": self.name, **c, "mask_source": masks.source}, info=info)

@@ -1,0 +1,58 @@
+"""SfM and the hybrid on a short synthetic sequence."""
+
+import shutil
+
+import numpy as np
+import pytest
+
+from showme.data import open_sequence
+from showme.evaluate.rigid import evaluate_rigid
+from showme.poses.hybrid import fit_sphere
+from showme.poses.run import estimate_poses
+
+
+@pytest.fixture(scope="module")
+def sfm_result(hand_seq, tmp_path_factory):
+    out = tmp_path_factory.mktemp("sfm") / "poses_sfm.json"
+    return estimate_poses(hand_seq, "sfm", out)
+
+
+def test_sfm_recovers_relative_poses(sfm_result, hand_seq):
+    pf, _ = sfm_result
+    seq = open_sequence(hand_seq)
+    assert not pf.metric_scale and pf.num_estimated >= 0.8 * len(seq), pf.info
+    res = evaluate_rigid(pf.poses, seq.gt_poses(), metric_scale=False)
+    assert res["rel_pose_quality"]["5cm_10deg"] > 60.0, res["rel_pose_quality"]
+    assert res["rot_err_deg"] < 10.0
+
+
+def test_sfm_failure_is_a_result(hand_seq, tmp_path):
+    from PIL import Image
+
+    seq_dir = tmp_path / "blank"
+    shutil.copytree(hand_seq, seq_dir)
+    seq = open_sequence(seq_dir)
+    for fid in seq.frame_ids:  # no texture anywhere: nothing to match
+        Image.fromarray(np.full((360, 640, 3), 120, np.uint8)).save(seq.rgb_path(fid))
+    pf, path = estimate_poses(seq_dir, "sfm", tmp_path / "p.json")
+    assert pf.num_estimated == 0 and "failure" in pf.info and path.is_file()
+
+
+def test_hybrid_gives_every_frame_a_metric_pose(sfm_result, hand_seq):
+    pf_sfm, sfm_path = sfm_result
+    pf, _ = estimate_poses(hand_seq, "hybrid", sfm_path.with_name("poses_hybrid.json"))
+    seq = open_sequence(hand_seq)
+    assert pf.num_estimated == len(seq) and pf.info["models_used"]
+    res = evaluate_rigid(pf.poses, seq.gt_poses(), metric_scale=pf.metric_scale)
+    assert res["detection_rate"] == 100.0
+    hand = evaluate_rigid(estimate_poses(hand_seq, "hand-fixed", sfm_path.with_name("poses_hand-fixed.json"))[0].poses,
+                          seq.gt_poses(), metric_scale=True)
+    assert res["rel_pose_quality"]["10cm_20deg"] >= hand["rel_pose_quality"]["10cm_20deg"]
+
+
+def test_fit_sphere():
+    rng = np.random.default_rng(0)
+    d = rng.normal(size=(50, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    c, r = fit_sphere(np.array([1.0, 2.0, 3.0]) + 0.7 * d)
+    assert np.allclose(c, [1, 2, 3], atol=1e-9) and abs(r - 0.7) < 1e-9
