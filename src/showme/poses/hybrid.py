@@ -3,9 +3,9 @@
 1. Run ``sfm`` (every model it makes, not only the largest), ``hand-fixed`` (metric, the frames the
    hand is seen in) and ``hand-smooth`` (the same smoothed, gaps filled).
 2. Place every SfM model in the ``hand-fixed`` frame with a similarity fitted on the frames both
-   have (rotation from the orientation offsets, scale from the spread of the camera centres, see
-   :func:`robust_model_alignment`), dropping frames that disagree by more than ``outlier_factor``
-   times the median; a model with fewer than ``min_shared`` such
+   have (rotation from the orientation offsets, scale from the hand's metric depth against the
+   depth of the model's 3-D points, see :func:`robust_model_alignment`), dropping frames that
+   disagree by more than ``outlier_factor`` times the median; a model with fewer than ``min_shared`` such
    frames, or whose rotations disagree with the hand's by more than ``max_model_rot_deg`` (median),
    is dropped (the largest model is always kept: it is the backbone; when the hand cannot place it
    the result has no metric scale). This is what puts the pieces of a broken SfM run into one frame,
@@ -32,14 +32,17 @@ from showme.poses.base import PoseMethod, register
 from showme.poses.smoothing import smooth_poses
 
 
-def robust_model_alignment(model: dict, hand: dict, outlier_factor: float = 3.0, min_shared: int = 4):
+def robust_model_alignment(model: dict, hand: dict, object_centre=None, outlier_factor: float = 3.0,
+                           min_shared: int = 4):
     """Sim(3) (4x4) taking a model's frame to the hand frame, or ``None``; and the frames used.
 
-    The hand's camera positions are noisy (its depth is off by 10-30%), so a least-squares fit on
-    camera centres gets the scale wrong. Instead: the rotation is the mean of the per-frame
-    orientation offsets, frames more than ``outlier_factor`` times the median away dropped; the
-    scale is the hand's median depth over the radius of the sphere the model's camera centres lie
-    on (the camera orbits the held object); the translation matches the centroids.
+    The hand's camera positions are noisy (its depth is off by 10-30% frame to frame), so a
+    least-squares fit on camera centres gets the scale wrong. Instead: the rotation is the mean of
+    the per-frame orientation offsets, frames more than ``outlier_factor`` times the median away
+    dropped; the scale is the median over frames of the hand's metric depth over the depth of the
+    model's ``object_centre`` (the median of its 3-D points, which lie on the hand and object) in
+    that frame (falling back to a sphere fit of the camera centres when the centre is unknown);
+    the translation matches the centroids of the camera centres.
     """
     from showme.geometry.rotations import project_to_rotation
 
@@ -59,15 +62,20 @@ def robust_model_alignment(model: dict, hand: dict, outlier_factor: float = 3.0,
         if np.array_equal(new, keep) or new.sum() < min_shared:
             break
         keep = new
-    # scale: the camera orbits the held object at a roughly constant distance, so the model's camera
-    # centres lie on a sphere about the object; its radius against the hand's metric depth gives the scale
-    centre, radius = fit_sphere(camera_center(np.stack(list(model.values()))))
-    depth = float(np.median(H[keep][:, 2, 3]))
-    if not np.isfinite(radius) or radius < 1e-9 or depth <= 0:
+    hand_depth = H[keep][:, 2, 3]
+    if object_centre is not None:
+        z_model = (M[keep][:, :3, :3] @ np.asarray(object_centre, float) + M[keep][:, :3, 3])[:, 2]
+        ok = z_model > 1e-9
+        if ok.sum() < min_shared:
+            return None, []
+        s = float(np.median(hand_depth[ok] / z_model[ok]))
+    else:
+        _, radius = fit_sphere(camera_center(np.stack(list(model.values()))))
+        if not np.isfinite(radius) or radius < 1e-9:
+            return None, []
+        s = float(np.median(hand_depth)) / radius
+    if not s > 0:
         return None, []
-    s = depth / radius
-    # translation: the sphere centre (the object) goes to the hand's object position (its frame origin
-    # region): matched through the centroids of the kept frames
     t = dst[keep].mean(0) - s * R @ src[keep].mean(0)
     return make_sim3(s, R, t), [f for f, k in zip(shared, keep) if k]
 
@@ -109,12 +117,14 @@ class Hybrid(PoseMethod):
                               {**common, "hand": c["hand"]})[0].poses
         models = [{f: T for f, T in sfm.poses.items() if T is not None}]
         models += [{f: np.asarray(T) for f, T in m.items()} for m in sfm.info.get("other_models", [])]
-        models = [m for m in models if m]
+        centres = list(sfm.info.get("object_centres") or []) + [None] * len(models)
         placed = {}
         used = []
         metric = True
         for k, m in enumerate(models):
-            S, frames = robust_model_alignment(m, seen, c["outlier_factor"], c["min_shared"])
+            if not m:
+                continue
+            S, frames = robust_model_alignment(m, seen, centres[k], c["outlier_factor"], c["min_shared"])
             if S is None:
                 if k == 0:  # the largest model is the backbone even when the hand cannot place it
                     S, frames, metric = np.eye(4), [], False

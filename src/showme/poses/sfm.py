@@ -133,7 +133,7 @@ class StructureFromMotion(PoseMethod):
         opts.mapper.abs_pose_min_num_inliers = c["abs_pose_min_num_inliers"]
         logger.info("%s: incremental mapping of %d frames (%s matching)", seq.seq_id, len(names), pairing)
         recs = pycolmap.incremental_mapping(db, img_dir, work / "models", opts)
-        models = []
+        models, centres = [], []
         for rec in (recs or {}).values():
             poses = {}
             for image in rec.images.values():
@@ -142,9 +142,13 @@ class StructureFromMotion(PoseMethod):
                 M = np.asarray(image.cam_from_world().matrix())
                 poses[Path(image.name).stem] = make_transform(M[:3, :3], M[:3, 3])
             if poses:
+                pts = np.array([p.xyz for p in rec.points3D.values()]) if len(rec.points3D) else np.zeros((0, 3))
                 models.append(poses)
-        models.sort(key=len, reverse=True)
+                centres.append(np.median(pts, axis=0).tolist() if len(pts) else None)
+        order = sorted(range(len(models)), key=lambda i: len(models[i]), reverse=True)
+        models, centres = [models[i] for i in order], [centres[i] for i in order]
         info = {"pairing": pairing, "num_models": len(models), "model_sizes": [len(m) for m in models],
+                "object_centres": centres,  # median of each model's 3-D points (hand-object pixels only)
                 "other_models": [{f: T.tolist() for f, T in m.items()} for m in models[1:]]}
         if not models:
             info["failure"] = "no model: too few features or matches (texture-less object, or bad masks)"
