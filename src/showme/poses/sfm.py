@@ -31,6 +31,12 @@ from showme.poses.base import PoseMethod, register
 from showme.poses.masks import MaskSource
 
 
+#: settings for dark, low-contrast real images (the Robovision scenes): more and weaker features,
+#: stronger contrast normalisation, looser initialisation
+REAL_DARK_CONF = {"masks": "none", "max_num_features": 8192, "peak_threshold": 0.002, "clahe_clip": 4.0,
+                  "init_min_num_inliers": 50, "abs_pose_min_num_inliers": 15}
+
+
 def normalise_contrast(rgb: np.ndarray, clip: float = 3.0) -> np.ndarray:
     """CLAHE on the lightness channel (``HxWx3`` uint8 in and out)."""
     import cv2
