@@ -21,7 +21,7 @@ from showme.geometry.sampling import sample_triangles, subsample_points
 from showme.geometry.transforms import transform_points
 
 ALIGN_MODES = ("none", "poses", "icp")
-ICP_SUBSET = 20_000  # samples ICP iterates on before its final full-resolution steps
+ICP_SUBSET = 15_000  # samples ICP iterates on before its final full-resolution steps
 
 
 @dataclass

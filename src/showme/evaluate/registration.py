@@ -65,7 +65,7 @@ def _proper_axis_rotations() -> list[np.ndarray]:
 
 
 def global_registration(
-    src: np.ndarray, dst: np.ndarray, with_scale: bool = True, sample: int = 4000, seed: int = 0
+    src: np.ndarray, dst: np.ndarray, with_scale: bool = True, sample: int = 3000, seed: int = 0
 ) -> np.ndarray:
     """A coarse Sim(3) from ``src`` to ``dst`` without any initial guess.
 
