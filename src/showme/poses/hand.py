@@ -82,23 +82,29 @@ def median_filter_keypoints(dets: dict[str, dict | None], frames: list[str], win
     return out
 
 
-def camera_keypoints(dets: dict, frames: list[str], K_of) -> dict[str, np.ndarray | None]:
-    """Each frame's 3-D keypoints placed in the camera by PnP (warm-started from the previous frame)."""
+def pnp_track(dets: dict, frames: list[str], K_of, points_of) -> dict[str, np.ndarray | None]:
+    """Per frame, the ``cam_from_obj`` that projects ``points_of(detection)`` (21x3) onto the detection's
+    2-D keypoints: PnP warm-started from the previous frame, restarted from scratch when that fails or
+    puts the hand behind the camera; ``None`` without a detection or a solution."""
     out, prev = {}, None
     for f in frames:
         d = dets.get(f)
         if d is None:
             out[f] = None
             continue
-        T = solve_pnp(d["world"], d["px"], K_of(f), init_cam_from_obj=prev)
+        X = points_of(d)
+        T = solve_pnp(X, d["px"], K_of(f), init_cam_from_obj=prev)
         if T is None or T[2, 3] <= 0:
-            T = solve_pnp(d["world"], d["px"], K_of(f))
-        if T is None or T[2, 3] <= 0:
-            out[f] = None
-            continue
-        out[f] = transform_points(T, d["world"])
-        prev = T
+            T = solve_pnp(X, d["px"], K_of(f))
+        out[f] = T if T is not None and T[2, 3] > 0 else None
+        prev = out[f] if out[f] is not None else prev
     return out
+
+
+def camera_keypoints(dets: dict, frames: list[str], K_of) -> dict[str, np.ndarray | None]:
+    """Each frame's 3-D keypoints placed in the camera by PnP (warm-started from the previous frame)."""
+    poses = pnp_track(dets, frames, K_of, lambda d: d["world"])
+    return {f: (None if T is None else transform_points(T, dets[f]["world"])) for f, T in poses.items()}
 
 
 def procrustes_track(keypoints: dict[str, np.ndarray | None], frames: list[str],
@@ -143,18 +149,7 @@ def fixed_shape(dets: dict, frames: list[str]) -> np.ndarray | None:
 
 def fixed_shape_track(dets: dict, frames: list[str], K_of, shape: np.ndarray) -> dict[str, np.ndarray | None]:
     """``cam_from_obj`` per frame: PnP of the fixed shape on the frame's 2-D keypoints (warm-started)."""
-    out, prev = {}, None
-    for f in frames:
-        d = dets.get(f)
-        if d is None:
-            out[f] = None
-            continue
-        T = solve_pnp(shape, d["px"], K_of(f), init_cam_from_obj=prev)
-        if T is None or T[2, 3] <= 0:
-            T = solve_pnp(shape, d["px"], K_of(f))
-        out[f] = T if T is not None and T[2, 3] > 0 else None
-        prev = out[f] if out[f] is not None else prev
-    return out
+    return pnp_track(dets, frames, K_of, lambda d: shape)
 
 
 class _HandBase(PoseMethod):
