@@ -114,7 +114,7 @@ def run_demo(out: str | Path = "demo_out", frames: int = 90, seed: int = 0) -> d
          "(the paper's DOPE on real data: 26.9 / 12.4 mm, 64.6%)")
 
     gt = seq.gt_poses()
-    _say(f"\n5. Evaluating a SIMULATED SfM estimate (GT in another frame and scale, 1 deg / 2 mm noise, a quarter "
+    _say("\n5. Evaluating a SIMULATED SfM estimate (GT in another frame and scale, 1 deg / 2 mm noise, a quarter "
          "of the frames unregistered)")
     sfm = simulated_sfm_poses(gt, rng)
     pf = write_poses(out / "estimates" / seq.seq_id / "poses_simulated-sfm.json",

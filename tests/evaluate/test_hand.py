@@ -1,4 +1,3 @@
-import numpy as np
 import pytest
 
 from showme.evaluate.hand import evaluate_hand

@@ -138,7 +138,6 @@ def import_scene(scene: Path, dst_root: Path, check_points: int = 5000, seed: in
     """
     from PIL import Image
 
-    import trimesh
 
     scene = Path(scene)
     cams = sorted(p.name[len("image_camera"):-len(".png")] for p in scene.glob("image_camera*.png"))
