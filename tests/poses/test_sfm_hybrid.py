@@ -48,6 +48,11 @@ def test_hybrid_gives_every_frame_a_metric_pose(sfm_result, hand_seq):
     hand = evaluate_rigid(estimate_poses(hand_seq, "hand-fixed", sfm_path.with_name("poses_hand-fixed.json"))[0].poses,
                           seq.gt_poses(), metric_scale=True)
     assert res["rel_pose_quality"]["10cm_20deg"] >= hand["rel_pose_quality"]["10cm_20deg"]
+    # with depth in the sequence the metric scale comes from it: within 8% of the scale that aligns the SfM
+    # model to GT (itself fitted on the camera centres of a short, noisy track)
+    true_scale = evaluate_rigid(pf_sfm.poses, seq.gt_poses(), metric_scale=False)["alignment"]["scale"]
+    assert abs(pf.info["models_used"][0]["scale"] / true_scale - 1) < 0.08
+    assert res["rel_pose_quality"]["5cm_10deg"] > 60.0
 
 
 def test_fit_sphere():

@@ -3,9 +3,11 @@
 1. Run ``sfm`` (every model it makes, not only the largest), ``hand-fixed`` (metric, the frames the
    hand is seen in) and ``hand-smooth`` (the same smoothed, gaps filled).
 2. Place every SfM model in the ``hand-fixed`` frame with a similarity fitted on the frames both
-   have (rotation from the orientation offsets, scale from the hand's metric depth against the
-   depth of the model's 3-D points, see :func:`robust_model_alignment`), dropping frames that
-   disagree by more than ``outlier_factor`` times the median; a model with fewer than ``min_shared`` such
+   have (rotation from the orientation offsets; scale from the sensor depth at the model's keypoints
+   when the sequence has depth (``sfm``'s ``info.depth_scales``; ``scale_from: hand`` ignores it),
+   else from the hand's metric depth against the depth of the model's 3-D points, see
+   :func:`robust_model_alignment`), dropping frames that disagree by more than ``outlier_factor``
+   times the median; a model with fewer than ``min_shared`` such
    frames, or whose rotations disagree with the hand's by more than ``max_model_rot_deg`` (median),
    is dropped (the largest model is always kept: it is the backbone; when the hand cannot place it
    the result has no metric scale). This is what puts the pieces of a broken SfM run into one frame,
@@ -33,13 +35,14 @@ from showme.poses.smoothing import smooth_poses
 
 
 def robust_model_alignment(model: dict, hand: dict, object_centre=None, outlier_factor: float = 3.0,
-                           min_shared: int = 4):
+                           min_shared: int = 4, depth_scale: float | None = None):
     """Sim(3) (4x4) taking a model's frame to the hand frame, or ``None``; and the frames used.
 
     The hand's camera positions are noisy (its depth is off by 10-30% frame to frame), so a
     least-squares fit on camera centres gets the scale wrong. Instead: the rotation is the mean of
     the per-frame orientation offsets, frames more than ``outlier_factor`` times the median away
-    dropped; the scale is the median over frames of the hand's metric depth over the depth of the
+    dropped; the scale is ``depth_scale`` when given (from the sensor depth), else the median over
+    frames of the hand's metric depth over the depth of the
     model's ``object_centre`` (the median of its 3-D points, which lie on the hand and object) in
     that frame (falling back to a sphere fit of the camera centres when the centre is unknown);
     the translation matches the centroids of the camera centres.
@@ -63,7 +66,9 @@ def robust_model_alignment(model: dict, hand: dict, object_centre=None, outlier_
             break
         keep = new
     hand_depth = H[keep][:, 2, 3]
-    if object_centre is not None:
+    if depth_scale is not None:
+        s = float(depth_scale)
+    elif object_centre is not None:
         z_model = (M[keep][:, :3, :3] @ np.asarray(object_centre, float) + M[keep][:, :3, 3])[:, 2]
         ok = z_model > 1e-9
         if ok.sum() < min_shared:
@@ -100,7 +105,7 @@ class Hybrid(PoseMethod):
     name = "hybrid"
     metric_scale = True
     default_conf = {"masks": "auto", "sleeve_rgb": None, "hand": "auto", "sfm": {}, "outlier_factor": 3.0,
-                    "min_shared": 4, "max_model_rot_deg": 25.0, "sigma_frames": 1.0}
+                    "min_shared": 4, "max_model_rot_deg": 25.0, "sigma_frames": 1.0, "scale_from": "auto"}
 
     def estimate(self, seq: Sequence, work_dir=None) -> PosesFile:
         c = self.conf
@@ -118,13 +123,17 @@ class Hybrid(PoseMethod):
         models = [{f: T for f, T in sfm.poses.items() if T is not None}]
         models += [{f: np.asarray(T) for f, T in m.items()} for m in sfm.info.get("other_models", [])]
         centres = list(sfm.info.get("object_centres") or []) + [None] * len(models)
+        depth_scales = list(sfm.info.get("depth_scales") or []) + [None] * len(models)
+        if c["scale_from"] == "hand":
+            depth_scales = [None] * len(depth_scales)
         placed = {}
         used = []
         metric = True
         for k, m in enumerate(models):
             if not m:
                 continue
-            S, frames = robust_model_alignment(m, seen, centres[k], c["outlier_factor"], c["min_shared"])
+            S, frames = robust_model_alignment(m, seen, centres[k], c["outlier_factor"], c["min_shared"],
+                                               depth_scales[k])
             if S is None:
                 if k == 0:  # the largest model is the backbone even when the hand cannot place it
                     S, frames, metric = np.eye(4), [], False

@@ -54,6 +54,28 @@ def _import_pycolmap():
     return pycolmap
 
 
+def depth_scale(seq: Sequence, rec, step: int = 3, max_points: int = 400) -> float | None:
+    """Metres per model unit: the median, over the observations of the model's 3-D points in every
+    ``step``-th registered frame, of the sensor depth at the keypoint over the point's depth in the
+    model's camera frame. ``None`` when too few observations have a depth."""
+    ratios = []
+    images = sorted(rec.images.values(), key=lambda im: im.name)
+    for image in images[::step]:
+        if not image.has_pose:
+            continue
+        d = seq.depth(Path(image.name).stem)
+        if d is None:
+            continue
+        M = np.asarray(image.cam_from_world().matrix())
+        obs = [p for p in image.points2D if p.has_point3D()][:max_points]
+        for p in obs:
+            z = float(M[2, :3] @ np.asarray(rec.points3D[p.point3D_id].xyz) + M[2, 3])
+            u, v = int(round(p.xy[0])), int(round(p.xy[1]))
+            if z > 1e-9 and 0 <= v < d.shape[0] and 0 <= u < d.shape[1] and d[v, u] > 0:
+                ratios.append(d[v, u] / z)
+    return float(np.median(ratios)) if len(ratios) >= 20 else None
+
+
 @register
 class StructureFromMotion(PoseMethod):
     name = "sfm"
@@ -139,7 +161,7 @@ class StructureFromMotion(PoseMethod):
         opts.mapper.abs_pose_min_num_inliers = c["abs_pose_min_num_inliers"]
         logger.info("%s: incremental mapping of %d frames (%s matching)", seq.seq_id, len(names), pairing)
         recs = pycolmap.incremental_mapping(db, img_dir, work / "models", opts)
-        models, centres = [], []
+        models, centres, depth_scales = [], [], []
         for rec in (recs or {}).values():
             poses = {}
             for image in rec.images.values():
@@ -151,10 +173,13 @@ class StructureFromMotion(PoseMethod):
                 pts = np.array([p.xyz for p in rec.points3D.values()]) if len(rec.points3D) else np.zeros((0, 3))
                 models.append(poses)
                 centres.append(np.median(pts, axis=0).tolist() if len(pts) else None)
+                depth_scales.append(depth_scale(seq, rec) if seq.has_depth else None)
         order = sorted(range(len(models)), key=lambda i: len(models[i]), reverse=True)
         models, centres = [models[i] for i in order], [centres[i] for i in order]
+        depth_scales = [depth_scales[i] for i in order]
         info = {"pairing": pairing, "num_models": len(models), "model_sizes": [len(m) for m in models],
                 "object_centres": centres,  # median of each model's 3-D points (hand-object pixels only)
+                "depth_scales": depth_scales,  # metres per model unit, from the sensor depth (None without depth)
                 "other_models": [{f: T.tolist() for f, T in m.items()} for m in models[1:]]}
         if not models:
             info["failure"] = "no model: too few features or matches (texture-less object, or bad masks)"
