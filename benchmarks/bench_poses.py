@@ -1,0 +1,87 @@
+"""Stage 1 on a dataset (default: the synthetic `--preset bench` in bench_data/synth_bench).
+
+Runs every method on every sequence (poses files cached under OUT, reused on a rerun) and prints
+the paper's Table 2 layout: hand pose (MPJPE, PA-MPJPE, PCK@30mm, from the detector's keypoints of
+the hand methods) and rigid transforms (rotation error, translation error, detection rate), plus the
+relative pose quality at the three thresholds (mean and std over sequences), then the @(5cm & 10deg)
+quality split by object size and texture class, and the mean runtime per sequence.
+
+Run: .venv/bin/python benchmarks/bench_poses.py [DATA] [--out OUT] [--methods a,b,...]
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+METHODS = "sfm,hand,hand-median,hand-fixed,hand-smooth,hybrid"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("data", nargs="?", default="bench_data/synth_bench")
+    ap.add_argument("--out", default="bench_data/poses")
+    ap.add_argument("--methods", default=METHODS)
+    args = ap.parse_args()
+
+    from showme.data import open_dataset
+    from showme.data.joints_file import read_joints
+    from showme.evaluate.hand import evaluate_hand
+    from showme.evaluate.rigid import evaluate_rigid
+    from showme.poses.run import estimate_poses
+
+    data = Path(args.data)
+    if not data.is_dir():
+        from showme.synth.generate import generate_dataset, preset
+
+        print(f"generating the bench preset into {data} ...", flush=True)
+        generate_dataset(data, preset("bench"))
+    methods = args.methods.split(",")
+    rows: dict[str, list[dict]] = defaultdict(list)
+    for seq in open_dataset(data):
+        gt = seq.gt_poses()
+        for m in methods:
+            out = Path(args.out) / seq.seq_id / f"poses_{m}.json"
+            pf, path = estimate_poses(seq, m, out)
+            r = evaluate_rigid(pf.poses, gt, metric_scale=pf.metric_scale)
+            row = {"seq": seq.seq_id, "size": seq.meta.get("size_class"), "texture": seq.meta.get("texture_class"),
+                   "rot": r["rot_err_deg"], "trans": r["trans_err_m"], "det": r["detection_rate"],
+                   **{k: v for k, v in r["rel_pose_quality"].items()}, "seconds": pf.info.get("seconds")}
+            jpath = path.with_name(path.stem + ".joints.json")
+            if jpath.is_file():
+                h = evaluate_hand(read_joints(jpath).joints, seq.gt_joints())
+                row.update(mpjpe=h["mpjpe_mm"], pa=h["pa_mpjpe_mm"], pck=h["pck_30mm"])
+            rows[m].append(row)
+            print(f"{seq.seq_id} {seq.meta.get('object', '?'):22s} {m:12s} det {row['det']:5.1f}%  "
+                  f"@5cm&10deg {row['5cm_10deg']:5.1f}%  ({row['seconds']} s)", flush=True)
+
+    def mean(vals):
+        vals = [v for v in vals if v is not None]
+        return float(np.mean(vals)) if vals else float("nan")
+
+    print("\nTable 2 (SHOWMe layout) on", data)
+    print(f"{'method':12s} {'MPJPE mm':>9s} {'PA-MPJPE':>9s} {'PCK@30':>7s} | {'rot deg':>8s} {'trans m':>8s} "
+          f"{'det %':>6s} | {'@2cm4deg':>13s} {'@5cm10deg':>13s} {'@10cm20deg':>13s} | {'s/seq':>6s}")
+    for m in methods:
+        R = rows[m]
+        hand = [mean(r.get(k) for r in R) for k in ("mpjpe", "pa", "pck")]
+        hand_s = " ".join(f"{v:>9.1f}" if np.isfinite(v) else f"{'-':>9s}" for v in hand[:2]) + \
+            (f" {hand[2]:>7.1f}" if np.isfinite(hand[2]) else f" {'-':>7s}")
+        rpq = " ".join(f"{mean(r[k] for r in R):6.1f}±{np.std([r[k] for r in R]):5.1f}"
+                       for k in ("2cm_4deg", "5cm_10deg", "10cm_20deg"))
+        print(f"{m:12s} {hand_s} | {mean(r['rot'] for r in R):8.2f} {mean(r['trans'] for r in R):8.4f} "
+              f"{mean(r['det'] for r in R):6.1f} | {rpq} | {mean(r['seconds'] for r in R):6.1f}")
+    print("\nRelative pose quality @(5cm & 10deg), mean over sequences, by split")
+    splits = [("size", "small"), ("size", "large"), ("texture", "textured"), ("texture", "less-textured")]
+    print(f"{'method':12s} {'all':>6s} " + " ".join(f"{v:>14s}" for _, v in splits))
+    for m in methods:
+        R = rows[m]
+        vals = [mean(r["5cm_10deg"] for r in R)] + [mean(r["5cm_10deg"] for r in R if r[k] == v) for k, v in splits]
+        print(f"{m:12s} {vals[0]:6.1f} " + " ".join(f"{v:14.1f}" for v in vals[1:]))
+
+
+if __name__ == "__main__":
+    main()
