@@ -1,9 +1,10 @@
 """``showme demo``: everything the toolkit does so far, on a built-in example.
 
 It generates the built-in synthetic sequence (``showme synth --preset demo``),
-summarises and validates it, runs the real hand-keypoint detector on it and
-scores it, and scores *simulated* pose and reconstruction estimates (GT
-perturbed in known ways, said so), since stage 1 and stage 2 are not built yet.
+summarises and validates it, runs the real hand-keypoint detector and the
+stage-1 methods ``sfm``, ``hand-fixed`` and ``hybrid`` on it and scores them,
+and scores a *simulated* reconstruction (the GT perturbed in known ways, said
+so), since stage 2 is not built yet.
 """
 
 from __future__ import annotations
@@ -16,36 +17,18 @@ import numpy as np
 
 from showme.data.joints_file import JointsFile, write_joints
 from showme.data.meshes import geometry_from_arrays, save_geometry
-from showme.data.poses_file import PosesFile, write_poses
 from showme.data.sequence import open_dataset
 from showme.data.summary import dataset_summary, format_summary
 from showme.data.validate import validate_path
 from showme.evaluate.hand import evaluate_hand
 from showme.evaluate.recon import ReconEvalConfig, evaluate_reconstruction
 from showme.evaluate.rigid import evaluate_rigid
-from showme.geometry.rotations import rotation_about_axis, rotvec_to_matrix
-from showme.geometry.transforms import invert, make_sim3, make_transform
+from showme.geometry.rotations import rotation_about_axis
+from showme.geometry.transforms import make_transform
 
 
 def _say(msg: str) -> None:
     print(msg, flush=True)
-
-
-def simulated_sfm_poses(gt: dict[str, np.ndarray], rng: np.random.Generator, drop_every: int = 4) -> dict:
-    """GT poses as an SfM run would give them: another frame and scale (x3.7), noise, unregistered frames."""
-    S = make_sim3(3.7, rotation_about_axis([1, 2, 3], 1.1), [0.3, -0.2, 1.0])  # gt frame -> sfm frame
-    out = {}
-    for k, (f, T) in enumerate(sorted(gt.items())):
-        if k % drop_every == drop_every - 1:
-            out[f] = None
-            continue
-        noise = make_transform(rotvec_to_matrix(rng.normal(0, np.deg2rad(1.0), 3)), rng.normal(0, 0.002, 3))
-        Tn = noise @ T  # cam_from_obj with noise, metres
-        Si = invert(S)
-        M = Tn @ Si  # cam_from_sfm, with scale 1/3.7 in the linear part
-        R = M[:3, :3] * 3.7
-        out[f] = make_transform(R, M[:3, 3] * 3.7)
-    return out
 
 
 def detect_hand_joints(seq, out_path: Path) -> JointsFile:
@@ -82,9 +65,9 @@ def run_demo(out: str | Path = "demo_out", frames: int = 90, seed: int = 0) -> d
     out = Path(out)
     rng = np.random.default_rng(seed)
     _say("showme demo: everything the toolkit can do so far.")
-    _say("Built: the SHOWMe data layout, the synthetic generator, the hand-keypoint detector and the whole "
-         "evaluation protocol. Not built yet: stage 1 (pose estimation) and stage 2 (reconstruction); their "
-         "outputs below are SIMULATED from the ground truth, to show the evaluation.\n")
+    _say("Built: the SHOWMe data layout, the synthetic generator, stage 1 (pose estimation) and the whole "
+         "evaluation protocol. Not built yet: stage 2 (reconstruction); its output below is SIMULATED from the "
+         "ground truth, to show the evaluation.\n")
 
     root = out / "data"
     cfg = replace(preset("demo"), frames=frames, seed=seed)
@@ -114,19 +97,21 @@ def run_demo(out: str | Path = "demo_out", frames: int = 90, seed: int = 0) -> d
          "(the paper's DOPE on real data: 26.9 / 12.4 mm, 64.6%)")
 
     gt = seq.gt_poses()
-    _say("\n5. Evaluating a SIMULATED SfM estimate (GT in another frame and scale, 1 deg / 2 mm noise, a quarter "
-         "of the frames unregistered)")
-    sfm = simulated_sfm_poses(gt, rng)
-    pf = write_poses(out / "estimates" / seq.seq_id / "poses_simulated-sfm.json",
-                     PosesFile(seq.seq_id, "simulated-sfm", sfm, metric_scale=False,
-                               settings={"simulated": True, "rot_noise_deg": 1.0, "trans_noise_m": 0.002}))
-    r = evaluate_rigid(sfm, gt, metric_scale=False)
-    r.pop("per_frame")
-    results["poses"] = r
-    _say(f"   {pf.name}: rot. error {r['rot_err_deg']:.2f} deg, trans. error {r['trans_err_m'] * 100:.2f} cm after a "
-         f"similarity alignment (scale {r['alignment']['scale']:.3f}), detection {r['detection_rate']:.0f}%, "
-         f"relative pose quality @2cm&4deg {r['rel_pose_quality']['2cm_4deg']:.0f}%, "
-         f"@5cm&10deg {r['rel_pose_quality']['5cm_10deg']:.0f}%")
+    _say("\n5. Stage 1 (showme poses): SfM, the hand route and the hybrid, scored against the GT poses")
+    from showme.poses.run import estimate_poses
+
+    results["poses"] = {}
+    for method in ("sfm", "hand-fixed", "hybrid"):
+        pf, path = estimate_poses(seq, method, out / "estimates" / seq.seq_id / f"poses_{method}.json")
+        r = evaluate_rigid(pf.poses, gt, metric_scale=pf.metric_scale)
+        r.pop("per_frame")
+        results["poses"][method] = r
+        rot = "n/a" if r["rot_err_deg"] is None else f"{r['rot_err_deg']:.2f} deg"
+        tr = "n/a" if r["trans_err_m"] is None else f"{r['trans_err_m'] * 100:.2f} cm"
+        _say(f"   {method:10s} ({pf.info.get('seconds')} s): rot. error {rot}, trans. error {tr} after a "
+             f"{'rigid' if pf.metric_scale else 'similarity'} alignment, detection {r['detection_rate']:.0f}%, "
+             f"relative pose quality @2cm&4deg {r['rel_pose_quality']['2cm_4deg']:.0f}%, "
+             f"@5cm&10deg {r['rel_pose_quality']['5cm_10deg']:.0f}%")
 
     _say("\n6. Evaluating a SIMULATED reconstruction (the GT scan with 1.5 mm noise and its top cut off)")
     scan = seq.ho_mesh()
