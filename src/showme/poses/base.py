@@ -9,7 +9,6 @@ is saved in the poses file.
 
 from __future__ import annotations
 
-from typing import Callable
 
 from showme.data.poses_file import PosesFile
 from showme.data.sequence import Sequence
@@ -56,6 +55,3 @@ def get_method(name: str, conf: dict | None = None) -> PoseMethod:
     if name not in METHODS:
         raise ShowmeError(f"unknown pose method '{name}'", None, f"use one of: {', '.join(sorted(METHODS))}")
     return METHODS[name](conf)
-
-
-Factory = Callable[[dict | None], PoseMethod]
