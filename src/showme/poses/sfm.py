@@ -51,6 +51,10 @@ def _import_pycolmap():
         import pycolmap
     except ImportError as e:
         raise ShowmeError(f"pycolmap is not installed ({e})", None, "run scripts/setup.sh (pycolmap==4.2.1)") from None
+    try:  # COLMAP's per-image INFO lines would drown showme's own progress: keep warnings and errors
+        pycolmap.logging.minloglevel = int(pycolmap.logging.WARNING)
+    except (AttributeError, TypeError, ValueError):
+        pass
     return pycolmap
 
 
