@@ -144,16 +144,3 @@ def mask_roi(mask: np.ndarray) -> tuple[int, int, int, int] | None:
         return None
     return int(xs.min()), int(ys.min()), int(xs.max()) + 1, int(ys.max()) + 1
 
-
-def detection_to_camera(det: HandDetection, K: np.ndarray, init_cam_from_hand: np.ndarray | None = None):
-    """Place a detection's hand-centred 3D keypoints in the camera frame by PnP against its 2D keypoints.
-
-    Returns ``(joints_cam 21x3 metres, cam_from_hand 4x4)`` or ``None`` when PnP fails.
-    """
-    from showme.geometry.pnp import solve_pnp
-    from showme.geometry.transforms import transform_points
-
-    T = solve_pnp(det.keypoints_world, det.keypoints_px, K, init_cam_from_obj=init_cam_from_hand)
-    if T is None or T[2, 3] <= 0:
-        return None
-    return transform_points(T, det.keypoints_world), T
