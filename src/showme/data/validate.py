@@ -70,8 +70,8 @@ def validate_sequence(seq: Sequence, decode_images: bool = True) -> ValidationRe
                 sizes[fid] = image_size(p)
         except ShowmeError as e:
             rep.add_error(e)
+    common = max(set(sizes.values()), key=list(sizes.values()).count) if sizes else None
     if sizes:
-        common = max(set(sizes.values()), key=list(sizes.values()).count)
         for fid, s in sizes.items():
             if s != common:
                 rep.add(seq.rgb_path(fid), f"frame is {s[0]}x{s[1]}, the others are {common[0]}x{common[1]}")
@@ -121,7 +121,6 @@ def validate_sequence(seq: Sequence, decode_images: bool = True) -> ValidationRe
         seq.meta
     except ShowmeError as e:
         rep.add_error(e)
-    common = max(set(sizes.values()), key=list(sizes.values()).count) if sizes else None
     for fid in L.list_frame_files(seq.path / L.MASKS_DIR, ".png"):
         p = L.mask_path(seq.path, fid)
         try:

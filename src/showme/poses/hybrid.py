@@ -112,13 +112,12 @@ class Hybrid(PoseMethod):
         common = {"masks": c["masks"], "sleeve_rgb": c["sleeve_rgb"]}
         from showme.poses.run import estimate_poses
 
-        work = None if work_dir is None else work_dir
-        sfm, _ = estimate_poses(seq, "sfm", None if work is None else work / "poses_sfm.json",
+        sfm, _ = estimate_poses(seq, "sfm", None if work_dir is None else work_dir / "poses_sfm.json",
                                 {**common, **c["sfm"]})
-        hand = estimate_poses(seq, "hand-smooth", None if work is None else work / "poses_hand-smooth.json",
+        hand = estimate_poses(seq, "hand-smooth", None if work_dir is None else work_dir / "poses_hand-smooth.json",
                               {**common, "hand": c["hand"]})[0].poses
         # the models are placed with the frames where the hand was really seen (not gap-filled ones)
-        seen = estimate_poses(seq, "hand-fixed", None if work is None else work / "poses_hand-fixed.json",
+        seen = estimate_poses(seq, "hand-fixed", None if work_dir is None else work_dir / "poses_hand-fixed.json",
                               {**common, "hand": c["hand"]})[0].poses
         models = [{f: T for f, T in sfm.poses.items() if T is not None}]
         models += [{f: np.asarray(T) for f, T in m.items()} for m in sfm.info.get("other_models", [])]

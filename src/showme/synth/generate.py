@@ -23,6 +23,7 @@ from showme.data.intrinsics import showme_intrinsics
 from showme.data.layout import LABEL_HAND, frame_id
 from showme.data.writer import SequenceWriter
 from showme.errors import ShowmeError
+from showme.geometry.camera import project
 from showme.geometry.rotations import rotation_about_axis
 from showme.geometry.transforms import make_transform, transform_points
 from showme.log import logger, progress
@@ -205,11 +206,12 @@ def generate_sequence(path: str | Path, cfg: SynthConfig, spec: SequenceSpec, se
     writer.write_mesh("hand", hand_mesh)
     writer.write_registration(obj_pose)
 
+    # image position of the hand-object centre in every frame (the motion-blur direction and length)
+    centre_uv, _ = project(intr.K, np.einsum("fij,j->fi", poses[:, :3, :3], centre) + poses[:, :3, 3])
     renderer = SceneRenderer(intr, obj_tex, hand_mesh, arm, lighting)
     noise = NoiseBank(rng, cfg.height, cfg.width)
     visibility = {}
     unoccluded = {}
-    centre_px = []
     pool = ThreadPoolExecutor(max_workers=2)
     pending = []
     t_loop = time.time()
@@ -225,9 +227,7 @@ def generate_sequence(path: str | Path, cfg: SynthConfig, spec: SequenceSpec, se
                 unoccluded[k] = frame["hand_pixels_unoccluded"]
             rgba = frame["rgba"]
             if cfg.motion_blur and k > 0:
-                c_now = _project(intr, T, centre)
-                c_prev = _project(intr, poses[k - 1], centre)
-                rgba = motion_blur(rgba, 0.5 * (c_now - c_prev))
+                rgba = motion_blur(rgba, 0.5 * (centre_uv[k] - centre_uv[k - 1]))
             rgb = sensor_noise(composite(rgba, bg), noise, cfg.image_noise_sigma)
             depth = np.where(frame["labels"] > 0, frame["depth"], bg_depth)
             if cfg.depth_noise:
@@ -235,7 +235,6 @@ def generate_sequence(path: str | Path, cfg: SynthConfig, spec: SequenceSpec, se
             labels = frame["labels"]
             visibility[fid] = {"hand_pixels": int(np.count_nonzero(labels == LABEL_HAND)),
                                "object_pixels": int(np.count_nonzero(labels == 2))}
-            centre_px.append(_project(intr, T, centre).tolist())
             joints = transform_points(T, grasp.keypoints)
             pending += [pool.submit(writer.write_rgb, fid, rgb), pool.submit(writer.write_mask, fid, labels),
                         pool.submit(writer.write_depth, fid, depth)]
@@ -277,7 +276,3 @@ def generate_sequence(path: str | Path, cfg: SynthConfig, spec: SequenceSpec, se
                 ",".join(grasp.contacts) or "none", grasp.penetration_mm)
     return path
 
-
-def _project(intr, T, X):
-    Xc = transform_points(T, np.asarray(X)[None])[0]
-    return np.array([intr.fx * Xc[0] / Xc[2] + intr.cx, intr.fy * Xc[1] / Xc[2] + intr.cy])

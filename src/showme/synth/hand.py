@@ -92,8 +92,6 @@ class AnnyHand:
         torch = self.torch
         B = len(poses)
         D = torch.eye(4, dtype=torch.float64).repeat(B, len(self.bone_labels), 1, 1)
-        if not hasattr(self, "_axes"):
-            return D
         for b, pose in enumerate(poses):
             for f, finger in enumerate(FINGERS):
                 for j, name in enumerate(FINGER_BONES[finger]):
