@@ -13,5 +13,7 @@ def test_demo_runs_and_reports(tmp_path):
     assert set(res["poses"]) == {"sfm", "hand-fixed", "hybrid"}
     assert res["poses"]["hybrid"]["detection_rate"] == 100.0
     assert res["poses"]["sfm"]["detection_rate"] > 50
-    assert 80 < res["recon"]["fscore_5mm"] <= 100 and res["recon_icp_from_displaced"]["fscore_5mm"] > 80
+    # stage 2 ran: the visual hull from the GT poses is close to the scan, the one from estimated poses is scored
+    assert 60 < res["recon"]["vh_gt"]["fscore_5mm"] <= 100
+    assert 0 <= res["recon"]["vh_hybrid"]["fscore_5mm"] <= res["recon"]["vh_gt"]["fscore_5mm"] + 5
     assert 0 <= res["hand"]["detection_rate"] <= 100 and res["hand"]["num_frames"] == 24

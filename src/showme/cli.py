@@ -331,6 +331,52 @@ def poses(sequence: Path = typer.Argument(..., help="A sequence folder."),
         typer.echo(f"{pf.sequence} [{pf.method}]: {pf.num_estimated}/{len(pf.poses)} frames with a pose -> {path}")
 
 
+def _parse_settings(items: list[str]) -> dict:
+    """``key=value`` pairs; values are read as JSON when they parse (numbers, lists, booleans), else as text."""
+    conf = {}
+    for item in items or []:
+        if "=" not in item:
+            raise ShowmeError(f"setting '{item}' is not key=value", None, "write e.g. --set resolution=192")
+        k, v = item.split("=", 1)
+        try:
+            conf[k.strip()] = json.loads(v)
+        except json.JSONDecodeError:
+            conf[k.strip()] = v
+    return conf
+
+
+@app.command()
+@_friendly
+def reconstruct(sequence: Path = typer.Argument(..., help="A sequence folder."),
+                poses: str = typer.Option(..., help="Poses file (from `showme poses`), or 'gt' for the "
+                                          "sequence's GT poses."),
+                method: str = typer.Option("vh", help="vh | fdr | sdf"),
+                out: Optional[Path] = typer.Option(None, help="Mesh to write, .ply/.obj/.glb (default: "
+                                                   "estimates/<seq_id>/recon_<method>_<poses method>.ply)."),
+                masks: str = typer.Option("auto", help="Hand-object masks: auto | sequence | background | gt."),
+                max_views: Optional[int] = typer.Option(None, help="Use at most this many posed frames, evenly spread."),
+                setting: list[str] = typer.Option([], "--set", help="Method setting key=value (repeatable), "
+                                                  "e.g. --set resolution=192 --set alpha=0."),
+                force: bool = typer.Option(False, help="Recompute even if the mesh exists with the same settings."),
+                as_json: bool = typer.Option(False, "--json", help="Print one JSON object.")):
+    """Stage 2: the hand-object surface from posed frames and masks, in the frame of the poses."""
+    from showme.recon.run import reconstruct as run_reconstruct
+    from showme.recon.run import settings_path
+
+    result, path = run_reconstruct(sequence, poses, method, out, _parse_settings(setting), masks=masks,
+                                   max_views=max_views, force=force)
+    record = json.loads(settings_path(path).read_text())
+    summary = {"sequence": record["sequence"], "method": method, "mesh": str(path), "views": record["views"],
+               "faces": record["faces"], "seconds": record["seconds"], "reused": result is None,
+               "refined_poses": record.get("refined_poses")}
+    if as_json:
+        _print_json(summary)
+    else:
+        extra = f", refined poses -> {summary['refined_poses']}" if summary["refined_poses"] else ""
+        typer.echo(f"{summary['sequence']} [{method}]: {summary['faces']} faces from {summary['views']} views "
+                   f"-> {path}{extra}")
+
+
 @app.command("render-masks")
 @_friendly
 def render_masks_cmd(sequence: Path = typer.Argument(..., help="A sequence folder with GT poses and meshes."),

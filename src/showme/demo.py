@@ -3,8 +3,8 @@
 It generates the built-in synthetic sequence (``showme synth --preset demo``),
 summarises and validates it, runs the real hand-keypoint detector and the
 stage-1 methods ``sfm``, ``hand-fixed`` and ``hybrid`` on it and scores them,
-and scores a *simulated* reconstruction (the GT perturbed in known ways, said
-so), since stage 2 is not built yet.
+and reconstructs it with the robust visual hull (stage 2) from the GT poses
+and from the hybrid's poses, scored against the GT scan.
 """
 
 from __future__ import annotations
@@ -16,15 +16,12 @@ from pathlib import Path
 import numpy as np
 
 from showme.data.joints_file import write_joints
-from showme.data.meshes import geometry_from_arrays, save_geometry
 from showme.data.sequence import open_dataset
 from showme.data.summary import dataset_summary, format_summary
 from showme.data.validate import validate_path
 from showme.evaluate.hand import evaluate_hand
 from showme.evaluate.recon import ReconEvalConfig, evaluate_reconstruction
 from showme.evaluate.rigid import evaluate_rigid
-from showme.geometry.rotations import rotation_about_axis
-from showme.geometry.transforms import make_transform
 
 
 def _say(msg: str) -> None:
@@ -40,11 +37,10 @@ def run_demo(out: str | Path = "demo_out", frames: int = 90, seed: int = 0) -> d
 
     t0 = time.time()
     out = Path(out)
-    rng = np.random.default_rng(seed)
     _say("showme demo: everything the toolkit can do so far.")
-    _say("Built: the SHOWMe data layout, the synthetic generator, stage 1 (pose estimation) and the whole "
-         "evaluation protocol. Not built yet: stage 2 (reconstruction); its output below is SIMULATED from the "
-         "ground truth, to show the evaluation.\n")
+    _say("Built: the SHOWMe data layout, the synthetic generator, stage 1 (pose estimation), stage 2 "
+         "(reconstruction) and the whole evaluation protocol. Not built yet: the benchmark runner and reports, "
+         "the annotation pipeline, `showme run`.\n")
 
     root = out / "data"
     cfg = replace(preset("demo"), frames=frames, seed=seed)
@@ -83,8 +79,10 @@ def run_demo(out: str | Path = "demo_out", frames: int = 90, seed: int = 0) -> d
     from showme.poses.run import estimate_poses
 
     results["poses"] = {}
+    estimated = {}
     for method in ("sfm", "hand-fixed", "hybrid"):
         pf, path = estimate_poses(seq, method, out / "estimates" / seq.seq_id / f"poses_{method}.json")
+        estimated[method] = pf
         r = evaluate_rigid(pf.poses, gt, metric_scale=pf.metric_scale)
         r.pop("per_frame")
         results["poses"][method] = r
@@ -95,20 +93,20 @@ def run_demo(out: str | Path = "demo_out", frames: int = 90, seed: int = 0) -> d
              f"relative pose quality @2cm&4deg {r['rel_pose_quality']['2cm_4deg']:.0f}%, "
              f"@5cm&10deg {r['rel_pose_quality']['5cm_10deg']:.0f}%")
 
-    _say("\n6. Evaluating a SIMULATED reconstruction (the GT scan with 1.5 mm noise and its top cut off)")
-    scan = seq.ho_mesh()
-    V = scan.vertices + rng.normal(0, 0.0015, scan.vertices.shape)
-    top = np.quantile(scan.vertices[:, 2], 0.85)
-    keep_faces = scan.faces[scan.vertices[scan.faces].mean(1)[:, 2] < top]
-    pred = geometry_from_arrays(V, keep_faces, units="m")
-    save_geometry(pred, out / "estimates" / seq.seq_id / "mesh_simulated.ply")
-    rr = evaluate_reconstruction(pred, scan, ReconEvalConfig(seed=seed))
-    displaced = pred.transformed(make_transform(rotation_about_axis([0, 1, 0], 0.35), [0.03, -0.01, 0.02]))
-    ri = evaluate_reconstruction(displaced, scan, ReconEvalConfig(seed=seed, align="icp"))
-    results["recon"] = {k: rr[k] for k in ("acc_cm", "comp_cm", "acc_ratio_5mm", "comp_ratio_5mm", "fscore_5mm")}
-    results["recon_icp_from_displaced"] = {k: ri[k] for k in ("acc_cm", "comp_cm", "fscore_5mm")}
-    _say(f"   Acc. {rr['acc_cm']:.2f} cm, Comp. {rr['comp_cm']:.2f} cm, F@5mm {rr['fscore_5mm']:.1f}%; the same "
-         f"displaced by 20 deg / 3.7 cm and aligned by ICP: F@5mm {ri['fscore_5mm']:.1f}%")
+    _say("\n6. Stage 2 (showme reconstruct): the robust visual hull from the GT poses and from the hybrid's poses")
+    from showme.recon.run import reconstruct
+
+    results["recon"] = {}
+    gt_scan = seq.ho_mesh()
+    for label, poses, align in (("gt", seq.gt_poses_file(), "none"), ("hybrid", estimated["hybrid"], "icp")):
+        _, mesh = reconstruct(seq, poses, "vh", out=est_dir / f"recon_vh_{label}.ply")
+        transform = None if align == "none" else np.asarray(results["poses"]["hybrid"]["alignment"]["matrix"])
+        rr = evaluate_reconstruction(mesh, gt_scan, ReconEvalConfig(seed=seed, align=align), transform=transform)
+        results["recon"][f"vh_{label}"] = {k: rr[k] for k in ("acc_cm", "comp_cm", "acc_ratio_5mm",
+                                                               "comp_ratio_5mm", "fscore_5mm", "fscore_2mm")}
+        _say(f"   vh from {label:6s} poses -> {mesh}: Acc. {rr['acc_cm']:.2f} cm, Comp. {rr['comp_cm']:.2f} cm, "
+             f"F@5mm {rr['fscore_5mm']:.1f}%, F@2mm {rr['fscore_2mm']:.1f}% (alignment: {align})")
+    _say("   (fdr and sdf take minutes: showme reconstruct SEQUENCE --poses FILE --method fdr|sdf)")
 
     results["seconds"] = round(time.time() - t0, 1)
     (out / "demo_results.json").write_text(json.dumps(results, indent=1, default=float))

@@ -5,6 +5,10 @@ pose; a pixel is ``object`` where the registered object scan is hit at the
 same depth (within ``object_tol_m``), ``hand`` elsewhere on the scan.
 Without an object scan every scan pixel is labelled ``hand`` (the union is
 what silhouette-based reconstruction needs); the arm is not in the scans.
+
+A point-cloud reference (imported multi-view scenes) has no surface to ray
+cast; its silhouette is the set of pixels its points project to, closed by a
+dilation of the splats and a filling of the holes (labelled ``object``).
 """
 
 from __future__ import annotations
@@ -35,14 +39,37 @@ def render_frame_labels(seq: Sequence, fid: str, ho_mesh, obj_mesh=None, object_
     return lab
 
 
+def splat_cloud_labels(seq: Sequence, fid: str, points: np.ndarray, radius_px: int = 3) -> np.ndarray:
+    """``HxW`` uint8 silhouette (``object`` label) of a point cloud ``Nx3`` (scan frame, metres) in frame ``fid``."""
+    import cv2
+    from scipy.ndimage import binary_fill_holes
+
+    from showme.geometry.camera import project
+    from showme.geometry.transforms import transform_points
+
+    T = seq.gt_pose(fid)
+    if T is None:
+        raise ShowmeError(f"frame {fid} has no GT pose", seq.path / L.POSES_DIR, "skip the frame")
+    intr = seq.intrinsics(fid)
+    uv, z = project(intr.K, transform_points(T, points))
+    ok = (z > 0) & np.isfinite(uv).all(1)
+    ui = np.round(uv[ok]).astype(int)
+    ok2 = (ui[:, 0] >= 0) & (ui[:, 0] < intr.width) & (ui[:, 1] >= 0) & (ui[:, 1] < intr.height)
+    m = np.zeros((intr.height, intr.width), np.uint8)
+    m[ui[ok2, 1], ui[ok2, 0]] = 1
+    k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius_px + 1, 2 * radius_px + 1))
+    m = cv2.dilate(m, k)
+    m = binary_fill_holes(m > 0).astype(np.uint8)
+    m = cv2.erode(m, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius_px - 1, 2 * radius_px - 1)))
+    return (m * L.LABEL_OBJECT).astype(np.uint8)
+
+
 def render_gt_masks(sequence: str | Path | Sequence, overwrite: bool = False) -> list[Path]:
-    """Write ``masks/<id>.png`` for every frame with a GT pose; existing masks are kept unless ``overwrite``."""
+    """Write ``masks/<id>.png`` for every frame with a GT pose (ray-cast from a mesh scan, splatted from a
+    point-cloud one); existing masks are kept unless ``overwrite``."""
     seq = sequence if isinstance(sequence, Sequence) else open_sequence(sequence)
     ho = seq.ho_mesh()
-    if not ho.is_mesh:
-        raise ShowmeError("the hand-object scan is a point cloud; masks need a mesh", seq.mesh_path("ho"),
-                          "provide gt_mesh/ho/homesh.obj")
-    obj = seq.obj_mesh().mesh if seq.has_mesh("obj") else None
+    obj = seq.obj_mesh().mesh if seq.has_mesh("obj") and ho.is_mesh else None
     writer = SequenceWriter(seq.path)
     written = []
     for fid in progress(seq.frame_ids, f"rendering masks of {seq.seq_id}"):
@@ -51,5 +78,7 @@ def render_gt_masks(sequence: str | Path | Sequence, overwrite: bool = False) ->
             continue
         if seq.gt_pose(fid) is None:
             continue
-        written.append(writer.write_mask(fid, render_frame_labels(seq, fid, ho.mesh, obj)))
+        labels = (render_frame_labels(seq, fid, ho.mesh, obj) if ho.is_mesh
+                  else splat_cloud_labels(seq, fid, ho.vertices))
+        written.append(writer.write_mask(fid, labels))
     return written

@@ -1,0 +1,65 @@
+"""``fdr``: fast differentiable surface rendering of a sparse-grid SDF, in the spirit of Toussaint et al. (3DV 2022).
+
+Starts from the visual hull. Per ray, a coarse pass finds the first surface
+crossing (refined by the secant rule); the rendered point is made
+differentiable in the SDF by implicit differentiation,
+``x = x0 - d (f(x0) - f0) / (n . d)``, and coloured by degree-1 spherical
+harmonics. Silhouettes enter through the ray's closest approach to the
+surface: ``BCE(logistic(-f_min / tau), mask)`` on the rays whose hit/miss
+disagrees with the mask. Coarse to fine: the grid is subdivided and the
+image pyramid sharpened (Gaussian blur of the colour targets) stage by stage.
+"""
+
+from __future__ import annotations
+
+from showme.recon.base import register
+from showme.recon.grid import sh_colour
+from showme.recon.optimise import Batch, GridSurfaceMethod, march_to_surface
+
+
+@register
+class FastDiffRendering(GridSurfaceMethod):
+    name = "fdr"
+    default_conf = {
+        **GridSurfaceMethod.common_conf,
+        "stages": [[64, 400, 4.0], [128, 600, 2.0], [192, 600, 0.0]],
+        "coarse_samples": 96,
+        "w_mask": 1.0,
+        "tau_voxels": 0.5,
+    }
+
+    def render_loss(self, b: Batch, progress: float) -> dict:
+        import torch
+        import torch.nn.functional as F
+
+        keep = b.hit_box
+        o, d = b.o[keep], b.d[keep]
+        M = len(o)
+        hit, t_hit, t_min = march_to_surface(self.grid, o, d, b.near[keep], b.far[keep],
+                                             int(self.conf["coarse_samples"]))
+        mask = b.mask[keep]
+        target = b.rgb[keep]
+        losses = {}
+        sel = hit & (mask > 0)
+        if sel.any():
+            x0 = (o[sel] + t_hit[sel, None] * d[sel]).detach()
+            q = self.grid.query(x0, with_grad=True)
+            n = q["grad"].detach()
+            nd = (n * d[sel]).sum(-1)
+            nd = torch.where(nd.abs() < 0.1, torch.full_like(nd, -0.1), nd)
+            x = x0 - d[sel] * ((q["sdf"] - q["sdf"].detach()) / nd)[:, None]
+            col = sh_colour(self.grid.query(x, with_colour=True)["sh"], d[sel])
+            losses["rgb"] = (col - target[sel]).abs().mean()
+        else:
+            losses["rgb"] = torch.zeros((), device=o.device)
+        # silhouette: rays whose hit/miss disagrees with the mask, through their closest approach
+        wrong = ~sel
+        if wrong.any():
+            xm = (o[wrong] + t_min[wrong, None] * d[wrong]).detach()
+            f_min = self.grid.query(xm)["sdf"]
+            tau = self.conf["tau_voxels"] * self.grid.lat.voxel
+            losses["mask"] = self.conf["w_mask"] * F.binary_cross_entropy_with_logits(
+                -f_min / tau, mask[wrong], reduction="sum") / M
+        else:
+            losses["mask"] = torch.zeros((), device=o.device)
+        return losses

@@ -1,0 +1,180 @@
+"""Voxel grids of an SDF and a spherical-harmonics colour, stored sparsely (only touched cells update).
+
+Values live on the vertices of a regular lattice over a box (cubic cells of
+side ``voxel``); a point's value is the trilinear interpolation of its cell's
+8 corners. The tables are ``torch.nn.Embedding`` rows with sparse gradients,
+so an optimiser step only touches the cells that rays reached: a sparse voxel
+grid in effect, with dense indexing. The SDF is positive outside.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+SH_C0 = 0.28209479177387814
+SH_C1 = 0.4886025119029199
+
+
+@dataclass(frozen=True)
+class Lattice:
+    """Vertex lattice of ``dims`` = ``(I, J, K)`` vertices at ``lo + voxel * (i, j, k)``."""
+
+    lo: tuple
+    voxel: float
+    dims: tuple
+
+    @classmethod
+    def over_box(cls, lo, hi, resolution: int) -> "Lattice":
+        lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+        voxel = float(np.max(hi - lo)) / resolution
+        dims = tuple(int(n) + 1 for n in np.maximum(1, np.ceil((hi - lo) / voxel - 1e-9)))
+        return cls(tuple(lo.tolist()), voxel, dims)
+
+    @property
+    def count(self) -> int:
+        return int(np.prod(self.dims))
+
+    @property
+    def hi(self) -> np.ndarray:
+        return np.asarray(self.lo) + self.voxel * (np.asarray(self.dims) - 1)
+
+    def points(self):
+        """``IxJxKx3`` float32 torch tensor of the vertex positions."""
+        import torch
+
+        axes = [torch.arange(n, dtype=torch.float32) * self.voxel + self.lo[i] for i, n in enumerate(self.dims)]
+        return torch.stack(torch.meshgrid(*axes, indexing="ij"), dim=-1)
+
+
+def corner_indices(lat: Lattice, x):
+    """For ``Mx3`` points: ``Mx8`` flat corner indices, ``Mx8`` trilinear weights, ``Mx8x3`` weight gradients
+    (per unit length), and an ``M`` bool "inside the lattice" flag."""
+    import torch
+
+    lo = torch.as_tensor(lat.lo, dtype=x.dtype, device=x.device)
+    dims = torch.as_tensor(lat.dims, device=x.device)
+    q = (x - lo) / lat.voxel
+    inside = ((q >= 0) & (q <= (dims - 1).to(q.dtype))).all(-1)
+    q = torch.minimum(q.clamp_min(0), (dims - 1).to(q.dtype) - 1e-4)
+    i0 = q.floor().long()
+    f = q - i0.to(q.dtype)
+    offs = torch.tensor([[a, b, c] for a in (0, 1) for b in (0, 1) for c in (0, 1)], device=x.device)
+    idx3 = i0[:, None, :] + offs[None]  # M,8,3
+    flat = (idx3[..., 0] * lat.dims[1] + idx3[..., 1]) * lat.dims[2] + idx3[..., 2]
+    o = offs[None].to(q.dtype)
+    w_axes = torch.where(o > 0, f[:, None, :], 1 - f[:, None, :])  # M,8,3
+    w = w_axes.prod(-1)
+    sgn = o * 2 - 1
+    g = torch.stack([sgn[..., 0] * w_axes[..., 1] * w_axes[..., 2],
+                     sgn[..., 1] * w_axes[..., 0] * w_axes[..., 2],
+                     sgn[..., 2] * w_axes[..., 0] * w_axes[..., 1]], dim=-1) / lat.voxel
+    return flat, w, g, inside
+
+
+class FieldGrid:
+    """An SDF table (``N x 1``) and an SH-colour table (``N x 12``, degree 1, RGB) on one lattice."""
+
+    def __init__(self, lat: Lattice, sdf_init, device, colour: bool = True):
+        import torch
+
+        self.lat = lat
+        self.device = device
+        sdf_init = torch.as_tensor(sdf_init, dtype=torch.float32).reshape(-1, 1)
+        self.sdf = torch.nn.Embedding(lat.count, 1, sparse=True).to(device)
+        with torch.no_grad():
+            self.sdf.weight.copy_(sdf_init.to(device))
+        self.colour = None
+        if colour:
+            self.colour = torch.nn.Embedding(lat.count, 12, sparse=True).to(device)
+            with torch.no_grad():
+                self.colour.weight.zero_()
+
+    def parameters(self):
+        return [self.sdf.weight] + ([self.colour.weight] if self.colour is not None else [])
+
+    def query(self, x, with_grad: bool = False, with_colour: bool = False):
+        """``Mx3`` points -> dict with ``sdf`` (M), ``grad`` (Mx3, when asked), ``sh`` (Mx12), ``inside`` (M)."""
+        flat, w, g, inside = corner_indices(self.lat, x)
+        vals = self.sdf(flat)[..., 0]  # M,8
+        out = {"sdf": (vals * w).sum(-1), "inside": inside}
+        if with_grad:
+            out["grad"] = (vals[..., None] * g).sum(1)
+        if with_colour and self.colour is not None:
+            out["sh"] = (self.colour(flat) * w[..., None]).sum(1)
+        return out
+
+    def sdf_nograd(self, x):
+        """``Mx3`` points -> ``M`` SDF values without gradients (fast dense trilinear lookup)."""
+        import torch
+        import torch.nn.functional as F
+
+        with torch.no_grad():
+            vol = self.sdf.weight.view(1, 1, *self.lat.dims)
+            lo = torch.as_tensor(self.lat.lo, dtype=x.dtype, device=x.device)
+            n = torch.as_tensor(self.lat.dims, dtype=x.dtype, device=x.device) - 1
+            g = ((x - lo) / self.lat.voxel) / n * 2 - 1
+            g = g.flip(-1).reshape(1, -1, 1, 1, 3)
+            return F.grid_sample(vol, g, mode="bilinear", padding_mode="border", align_corners=True).reshape(-1)
+
+    def sdf_volume(self) -> np.ndarray:
+        """``IxJxK`` numpy SDF values."""
+        return self.sdf.weight.detach()[:, 0].reshape(self.lat.dims).cpu().numpy()
+
+    def resampled(self, lat: Lattice) -> "FieldGrid":
+        """The same fields on another lattice (trilinear), e.g. a finer one."""
+        import torch
+
+        pts = lat.points().reshape(-1, 3).to(self.device)
+        sdf, cols = [], []
+        with torch.no_grad():
+            for s in range(0, len(pts), 262144):
+                q = self.query(pts[s:s + 262144], with_colour=True)
+                sdf.append(q["sdf"])
+                if "sh" in q:
+                    cols.append(q["sh"])
+        new = FieldGrid(lat, torch.cat(sdf), self.device, colour=self.colour is not None)
+        if cols:
+            with torch.no_grad():
+                new.colour.weight.copy_(torch.cat(cols))
+        return new
+
+
+def sh_colour(sh, dirs):
+    """Degree-1 SH colour: ``Mx12`` coefficients (RGB-major, 4 each) and ``Mx3`` unit view directions -> ``Mx3`` in 0..1."""
+    import torch
+
+    basis = torch.stack([torch.full_like(dirs[:, 0], SH_C0), -SH_C1 * dirs[:, 1], SH_C1 * dirs[:, 2],
+                         -SH_C1 * dirs[:, 0]], dim=-1)  # M,4
+    return torch.sigmoid((sh.reshape(-1, 3, 4) * basis[:, None, :]).sum(-1))
+
+
+def eikonal_smoothness(grid: FieldGrid, count: int, generator=None):
+    """Regularisers on ``count`` random lattice cells near the surface: ``(|grad| - 1)^2`` and a Laplacian, both means.
+
+    Finite differences on the SDF table itself (no double back-propagation).
+    """
+    import torch
+
+    I, J, K = grid.lat.dims
+    dev = grid.device
+    ijk = torch.stack([torch.randint(1, max(I - 1, 2), (count,), device=dev, generator=generator),
+                       torch.randint(1, max(J - 1, 2), (count,), device=dev, generator=generator),
+                       torch.randint(1, max(K - 1, 2), (count,), device=dev, generator=generator)], -1)
+
+    def at(d):
+        q = (ijk + torch.as_tensor(d, device=dev)).clamp_min(0)
+        q = torch.minimum(q, torch.as_tensor([I - 1, J - 1, K - 1], device=dev))
+        return grid.sdf((q[:, 0] * J + q[:, 1]) * K + q[:, 2])[:, 0]
+
+    c = at((0, 0, 0))
+    near = c.detach().abs() < 4 * grid.lat.voxel
+    if not near.any():
+        return c.sum() * 0, c.sum() * 0
+    xp, xm, yp, ym, zp, zm = (at(d) for d in ((1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1)))
+    h = grid.lat.voxel
+    grad = torch.stack([xp - xm, yp - ym, zp - zm], -1) / (2 * h)
+    eik = ((grad.norm(dim=-1) - 1) ** 2)[near].mean()
+    lap = (((xp + xm + yp + ym + zp + zm - 6 * c) / h) ** 2)[near].mean() * h
+    return eik, lap

@@ -1,0 +1,220 @@
+"""The shared machinery of the optimised surfaces (``fdr``, ``sdf``): set-up from the visual hull,
+coarse-to-fine stages, batches of rays, regularisers, Ctrl-C, mesh extraction.
+
+A method subclasses :class:`GridSurfaceMethod` and implements
+:meth:`~GridSurfaceMethod.render_loss` for one batch of rays.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from showme.log import logger
+from showme.recon.base import ReconMethod, ReconResult
+from showme.recon.grid import FieldGrid, Lattice, eikonal_smoothness
+from showme.recon.mesh_extract import field_to_mesh
+from showme.recon.pose_refine import PoseCorrections
+from showme.recon.rays import RaySampler, box_intersection, pixel_rays
+from showme.recon.silhouettes import SilhouetteStack
+from showme.recon.views import ViewSet
+from showme.recon.vh import VisualHull, find_box, robust_hull_field
+
+
+def march_to_surface(grid: FieldGrid, o, d, near, far, samples: int):
+    """Coarse march (no gradients) of ``M`` rays through the box: ``(hit, t_hit, t_min)``.
+
+    ``hit``: the ray enters the surface (SDF from > 0 to <= 0); ``t_hit``: the
+    first crossing, refined by the secant rule (meaningless where not hit);
+    ``t_min``: the sample of smallest SDF (the ray's closest approach).
+    """
+    import torch
+
+    with torch.no_grad():
+        M = len(o)
+        tc = near[:, None] + (far - near)[:, None] * torch.linspace(0, 1, samples, device=o.device)[None]
+        fc = grid.sdf_nograd((o[:, None] + tc[..., None] * d[:, None]).reshape(-1, 3)).reshape(M, samples)
+        cross = (fc[:, :-1] > 0) & (fc[:, 1:] <= 0)
+        hit = cross.any(1)
+        j = cross.float().argmax(1)
+        f0 = torch.gather(fc, 1, j[:, None])[:, 0]
+        f1 = torch.gather(fc, 1, (j + 1).clamp_max(samples - 1)[:, None])[:, 0]
+        step = (far - near) / (samples - 1)
+        t_hit = torch.gather(tc, 1, j[:, None])[:, 0] + step * f0 / (f0 - f1).clamp_min(1e-9)
+        t_min = torch.gather(tc, 1, fc.argmin(1)[:, None])[:, 0]
+    return hit, t_hit, t_min
+
+
+class Batch:
+    """One batch of rays: origins/directions (object frame), box entry/exit, targets, view ids."""
+
+    def __init__(self, **kw):
+        self.__dict__.update(kw)
+
+
+class GridSurfaceMethod(ReconMethod):
+    """Base of the grid-SDF methods. ``default_conf`` keys shared by all of them:
+
+    ``stages``: list of ``[resolution, iterations, blur_px]`` (coarse to fine);
+    ``rays``: rays per batch; ``lr_sdf`` (in voxels per step), ``lr_colour``;
+    ``w_eikonal``, ``w_smooth``; ``alpha_init``: the visual hull's alpha for the
+    initial surface as a fraction of the views; ``refine_poses``, ``lr_pose`` (cosine-decayed),
+    ``views_per_batch`` (rays of a batch come from that many views when poses are refined),
+    ``pose_stages`` (stages that refine the poses; ``None``: all but the last), ``w_pose_prior``;
+    ``seed``; ``device``.
+    """
+
+    needs_rgb = True
+    common_conf = {
+        "rays": 2048,
+        "lr_sdf": 0.05,
+        "lr_colour": 0.05,
+        "w_eikonal": 0.1,
+        "w_smooth": 0.01,
+        "alpha_init": 0.0,
+        "refine_poses": False,
+        "lr_pose": 1e-3,
+        "views_per_batch": 32,
+        "pose_stages": None,
+        "w_pose_prior": 1.0,
+        "log_every": 200,
+        "seed": 0,
+        "device": "auto",
+    }
+
+    # ------------------------------------------------------------------ set-up
+    def setup(self, views: ViewSet):
+        import torch
+
+        from showme.recon.device import torch_device
+
+        self.device = torch_device(self.conf["device"])
+        torch.manual_seed(int(self.conf["seed"]))
+        self.views = views
+        stack = SilhouetteStack(views.views, self.device)
+        # the box from the paper's robust hull (tolerant of bad views), the start from a stricter one
+        alpha, beta = VisualHull().thresholds(len(views))
+        self.lo, self.hi = find_box(stack, views, alpha, beta)
+        self.size = float(np.max(self.hi - self.lo))
+        res0 = int(self.conf["stages"][0][0])
+        hull = robust_hull_field(stack, self.lo, self.hi, res0, min(32, res0),
+                                 int(len(views) * self.conf["alpha_init"]), beta)
+        del stack
+        lat = Lattice(tuple(hull.lo.tolist()), hull.voxel, tuple(hull.values.shape))
+        init = np.clip(-hull.values, -4 * hull.voxel, 4 * hull.voxel)  # positive outside
+        self.grid = FieldGrid(lat, torch.from_numpy(init), self.device)
+        self.sampler = RaySampler(views.views, seed=int(self.conf["seed"]),
+                                  views_per_batch=self.conf["views_per_batch"] if self.conf["refine_poses"] else None)
+        self.images = torch.from_numpy(np.stack([v.rgb for v in views.views])).to(self.device)  # V,H,W,3 uint8
+        self.classes = torch.from_numpy(np.stack([v.classes for v in views.views])).to(self.device)
+        self.K = torch.from_numpy(views.intrinsics()).float().to(self.device)
+        self.poses = PoseCorrections(views.poses(), self.device, enabled=bool(self.conf["refine_poses"]),
+                                     centre=(self.lo + self.hi) / 2, scale=self.size)
+        self.targets = self.images
+        self.extra_setup()
+
+    def extra_setup(self) -> None:
+        """Hook: method-specific parameters."""
+
+    def extra_parameter_groups(self) -> list:
+        """Hook: method-specific dense parameters as Adam groups (``{"params": [...], "lr": ...}``)."""
+        return []
+
+    def set_blur(self, sigma_px: float) -> None:
+        """Colour targets of the image-pyramid level (Gaussian blur of ``sigma_px``; 0: the frames)."""
+        import cv2
+        import torch
+
+        if sigma_px <= 0:
+            self.targets = self.images
+            return
+        blurred = [cv2.GaussianBlur(v.rgb, (0, 0), sigma_px) for v in self.views.views]
+        self.targets = torch.from_numpy(np.stack(blurred)).to(self.device)
+
+    def batch(self, progress: float) -> Batch:
+        import torch
+
+        vuv = torch.from_numpy(self.sampler.sample(int(self.conf["rays"]), progress)).to(self.device)
+        vi, u, v = vuv[:, 0], vuv[:, 1], vuv[:, 2]
+        R, t = self.poses.rotation_translation(vi)
+        uv = torch.stack([u, v], -1).float()
+        o, d = pixel_rays(self.K[vi], R, t, uv)
+        near, far = box_intersection(o, d, self.grid.lat.lo, self.grid.lat.hi)
+        rgb = self.targets[vi, v, u].float() / 255.0
+        cls = self.classes[vi, v, u]
+        return Batch(o=o, d=d, near=near, far=far, rgb=rgb, mask=(cls > 0).float(), cls=cls, view=vi,
+                     hit_box=far > near + 1e-6)
+
+    # ------------------------------------------------------------------ loop
+    def render_loss(self, b: Batch, progress: float) -> dict:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def reconstruct(self, views: ViewSet, work_dir) -> ReconResult:
+        import torch
+
+        t0 = time.time()
+        self.setup(views)
+        stages = [tuple(s) for s in self.conf["stages"]]
+        total = sum(int(s[1]) for s in stages)
+        done, interrupted, history = 0, False, []
+        gen = torch.Generator(device=self.device).manual_seed(int(self.conf["seed"]))
+        # poses are refined in the first stages and frozen for the last one (unless there is only one)
+        pose_stages = max(1, len(stages) - 1) if self.conf["pose_stages"] is None else int(self.conf["pose_stages"])
+        pose_iters = max(1, sum(int(s[1]) for s in stages[:pose_stages]))
+        try:
+            for si, (res, iters, blur) in enumerate(stages):
+                if si > 0:
+                    self.grid = self.grid.resampled(Lattice.over_box(self.lo, self.hi, int(res)))
+                self.set_blur(float(blur))
+                vox = self.grid.lat.voxel
+                opt = torch.optim.SparseAdam([
+                    {"params": [self.grid.sdf.weight], "lr": self.conf["lr_sdf"] * vox},
+                    {"params": [self.grid.colour.weight], "lr": self.conf["lr_colour"]}])
+                refine_now = self.poses.enabled and si < pose_stages
+                groups = ([{"params": self.poses.parameters(), "lr": self.conf["lr_pose"], "pose": True}]
+                          if refine_now else [])
+                groups += self.extra_parameter_groups()
+                opt_dense = torch.optim.Adam(groups) if groups else None
+                logger.info("%s: %s stage %d/%d: %s lattice, %d iterations, blur %.1f px", views.sequence,
+                            self.name, si + 1, len(stages), "x".join(map(str, self.grid.lat.dims)), iters, blur)
+                for it in range(int(iters)):
+                    progress = done / max(total, 1)
+                    if refine_now:  # cosine decay over the pose-refining stages (BARF-like schedule)
+                        for g in opt_dense.param_groups:
+                            if g.get("pose"):
+                                g["lr"] = self.conf["lr_pose"] * 0.5 * (1 + math.cos(math.pi * done / pose_iters))
+                    b = self.batch(progress)
+                    losses = self.render_loss(b, progress)
+                    eik, lap = eikonal_smoothness(self.grid, int(self.conf["rays"]), gen)
+                    loss = (sum(losses.values()) + self.conf["w_eikonal"] * eik + self.conf["w_smooth"] * lap
+                            + self.conf["w_pose_prior"] * self.poses.prior())
+                    opt.zero_grad(set_to_none=True)
+                    if opt_dense:
+                        opt_dense.zero_grad(set_to_none=True)
+                    loss.backward()
+                    opt.step()
+                    if opt_dense:
+                        opt_dense.step()
+                    done += 1
+                    if it % int(self.conf["log_every"]) == 0 or it == iters - 1:
+                        row = {k: round(float(v.detach()), 5) for k, v in losses.items()}
+                        row.update(stage=si + 1, iteration=it, eikonal=round(float(eik.detach()), 4))
+                        history.append(row)
+                        logger.info("%s: %s %d/%d %s", views.sequence, self.name, done, total,
+                                    " ".join(f"{k}={v}" for k, v in row.items() if k not in ("stage", "iteration")))
+        except KeyboardInterrupt:
+            interrupted = True
+            logger.warning("%s: %s interrupted after %d/%d iterations; extracting the surface so far",
+                           views.sequence, self.name, done, total)
+        mesh = field_to_mesh(-self.grid.sdf_volume(), np.asarray(self.grid.lat.lo), self.grid.lat.voxel)
+        refined = None
+        info = {"iterations": done, "box": [self.lo.tolist(), self.hi.tolist()], "history": history,
+                "seconds_optimising": round(time.time() - t0, 2)}
+        if self.poses.enabled:
+            P = self.poses.refined()
+            refined = {v.fid: P[i] for i, v in enumerate(views.views)}
+            info["pose_correction_deg_median"] = float(np.degrees(np.median(
+                np.linalg.norm(self.poses.xi.detach()[:, :3].cpu().numpy(), axis=1))))
+        return ReconResult(mesh, info=info, refined_poses=refined, interrupted=interrupted)

@@ -1,0 +1,79 @@
+"""``sdf``: an implicit surface by NeuS-style volume rendering of a grid SDF and colour, in the spirit of HHOR.
+
+Per ray: a coarse pass (no gradients) over the box finds the first surface
+crossing (or the closest approach); 32 sections around it are rendered with
+NeuS's unbiased opacity ``alpha_i = max((Phi(s f_i) - Phi(s f_i+1)) / Phi(s f_i), 0)``
+(``Phi`` the logistic, ``s`` learned). Losses: L1 colour on hand-object
+rays, binary cross-entropy between accumulated opacity and the mask, eikonal
+and smoothness on the grid. Rays are drawn background/hand/object from
+35/35/30% to 10/10/80% over training, and the camera poses are refined with
+the surface (per-view corrections, see :mod:`showme.recon.pose_refine`).
+The refined poses are written beside the mesh.
+"""
+
+from __future__ import annotations
+
+import math
+
+from showme.recon.base import register
+from showme.recon.grid import sh_colour
+from showme.recon.optimise import Batch, GridSurfaceMethod, march_to_surface
+
+
+@register
+class NeuSGrid(GridSurfaceMethod):
+    name = "sdf"
+    default_conf = {
+        **GridSurfaceMethod.common_conf,
+        "stages": [[64, 400, 0.0], [128, 600, 0.0], [192, 600, 0.0]],
+        "rays": 1024,
+        "coarse_samples": 64,
+        "fine_samples": 16,
+        "window_voxels": 4.0,
+        "lr_sharpness": 0.02,
+        "w_mask": 0.5,
+        "refine_poses": True,
+    }
+
+    def extra_setup(self) -> None:
+        import torch
+
+        # inverse width of the opacity transition, metres^-1 (log, learned)
+        self.log_s = torch.tensor(math.log(2.0 / self.grid.lat.voxel), device=self.device, requires_grad=True)
+
+    def extra_parameter_groups(self) -> list:
+        return [{"params": [self.log_s], "lr": self.conf["lr_sharpness"]}]
+
+    def render_loss(self, b: Batch, progress: float) -> dict:
+        import torch
+        import torch.nn.functional as F
+
+        keep = b.hit_box
+        o, d = b.o[keep], b.d[keep]
+        n_f = int(self.conf["fine_samples"])
+        M = len(o)
+        hit, t_hit, t_min = march_to_surface(self.grid, o, d, b.near[keep], b.far[keep],
+                                             int(self.conf["coarse_samples"]))
+        with torch.no_grad():
+            t_mid = torch.where(hit, t_hit, t_min)  # render around the first crossing, else the closest approach
+            half = self.conf["window_voxels"] * self.grid.lat.voxel
+            jitter = (torch.rand(M, 1, device=o.device) - 0.5) * (2 * half / n_f)
+            te = t_mid[:, None] + torch.linspace(-half, half, n_f + 1, device=o.device)[None] + jitter
+        xe = o[:, None] + te[..., None] * d[:, None]
+        fe = self.grid.query(xe.reshape(-1, 3))["sdf"].reshape(M, n_f + 1)
+        xm = 0.5 * (xe[:, 1:] + xe[:, :-1])
+        dirs = d[:, None].expand(-1, n_f, -1).reshape(-1, 3)
+        sh = self.grid.query(xm.reshape(-1, 3), with_colour=True)["sh"]
+        col = sh_colour(sh, dirs).reshape(M, n_f, 3)
+        s = self.log_s.exp()
+        cdf = torch.sigmoid(fe * s)
+        alpha = ((cdf[:, :-1] - cdf[:, 1:]) / cdf[:, :-1].clamp_min(1e-6)).clamp(0, 1)
+        trans = torch.cumprod(torch.cat([torch.ones(M, 1, device=o.device), 1 - alpha + 1e-7], 1), 1)[:, :-1]
+        w = alpha * trans
+        opacity = w.sum(1).clamp(1e-4, 1 - 1e-4)
+        rgb = (w[..., None] * col).sum(1)
+        mask = b.mask[keep]
+        fg = mask > 0
+        l_rgb = (rgb[fg] - b.rgb[keep][fg]).abs().mean() if fg.any() else rgb.sum() * 0
+        l_mask = F.binary_cross_entropy(opacity, mask)
+        return {"rgb": l_rgb, "mask": self.conf["w_mask"] * l_mask}

@@ -1,0 +1,70 @@
+"""fdr and sdf on rendered shapes, with short schedules (the defaults are for 300-frame sequences)."""
+
+import numpy as np
+import pytest
+
+from showme.recon.base import get_method
+
+from .conftest import RADIUS, box_surface_distance
+
+FAST = {"stages": [[48, 120, 1.0], [64, 120, 0.0]], "rays": 1024, "log_every": 1000}
+
+
+@pytest.mark.parametrize("method", ["fdr", "sdf"])
+def test_optimised_methods_reconstruct_a_sphere(sphere_views, method):
+    res = get_method(method, dict(FAST, refine_poses=False)).reconstruct(sphere_views, None)
+    r = np.linalg.norm(res.mesh.vertices, axis=1)
+    assert abs(np.median(r) - RADIUS) < 0.002
+    assert np.percentile(np.abs(r - RADIUS), 90) < 0.005
+    assert res.info["iterations"] == 240 and not res.interrupted
+
+
+@pytest.mark.parametrize("method", ["fdr", "sdf"])
+def test_optimised_methods_reconstruct_a_box(box_views, method):
+    res = get_method(method, dict(FAST, refine_poses=False)).reconstruct(box_views, None)
+    d = box_surface_distance(res.mesh.vertices)
+    assert np.median(d) < 0.002 and np.percentile(d, 90) < 0.006
+
+
+def test_sdf_pose_refinement_reduces_a_rotation_error(sphere_views, box_views):
+    from showme.geometry.rotations import geodesic_distance, rotvec_to_matrix
+    from showme.recon.views import View, ViewSet
+
+    rng = np.random.default_rng(0)
+    noisy, truth = [], []
+    for v in box_views.views:
+        T = v.cam_from_obj.copy()
+        T[:3, :3] = rotvec_to_matrix(rng.normal(size=3) * np.radians(1.5)) @ T[:3, :3]
+        noisy.append(View(v.fid, v.K, T, v.classes, v.rgb))
+        truth.append(v.cam_from_obj)
+    conf = dict(FAST, refine_poses=True, lr_pose=2e-3, stages=[[48, 200, 1.0], [64, 200, 0.0]])
+    res = get_method("sdf", conf).reconstruct(ViewSet("box", noisy), None)
+
+    def err(P):
+        # relative rotations to the first view remove the shared gauge
+        return np.degrees(np.median([geodesic_distance(P[i][:3, :3] @ P[0][:3, :3].T,
+                                                       truth[i][:3, :3] @ truth[0][:3, :3].T)
+                                     for i in range(1, len(P))]))
+    before = err([v.cam_from_obj for v in noisy])
+    after = err([res.refined_poses[v.fid] for v in noisy])
+    assert after < 0.8 * before
+
+
+def test_ctrl_c_keeps_the_surface_reached_so_far(sphere_views, monkeypatch):
+    from showme.recon.fdr import FastDiffRendering
+
+    m = get_method("fdr", dict(FAST))
+    real = FastDiffRendering.render_loss
+    calls = {"n": 0}
+
+    def interrupted_after_50(self, b, progress):
+        calls["n"] += 1
+        if calls["n"] > 50:
+            raise KeyboardInterrupt
+        return real(self, b, progress)
+
+    monkeypatch.setattr(FastDiffRendering, "render_loss", interrupted_after_50)
+    res = m.reconstruct(sphere_views, None)
+    assert res.interrupted and res.info["iterations"] == 50
+    r = np.linalg.norm(res.mesh.vertices, axis=1)
+    assert abs(np.median(r) - RADIUS) < 0.004
