@@ -91,9 +91,6 @@ class FieldGrid:
             with torch.no_grad():
                 self.colour.weight.zero_()
 
-    def parameters(self):
-        return [self.sdf.weight] + ([self.colour.weight] if self.colour is not None else [])
-
     def query(self, x, with_grad: bool = False, with_colour: bool = False):
         """``Mx3`` points -> dict with ``sdf`` (M), ``grad`` (Mx3, when asked), ``sh`` (Mx12), ``inside`` (M)."""
         flat, w, g, inside = corner_indices(self.lat, x)

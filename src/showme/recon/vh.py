@@ -24,6 +24,7 @@ from showme.errors import ShowmeError
 from showme.log import logger
 from showme.recon.base import ReconMethod, ReconResult, register
 from showme.recon.bounds import centroid_rays_box, occupied_box
+from showme.recon.grid import Lattice
 from showme.recon.mesh_extract import field_to_mesh
 from showme.recon.silhouettes import SilhouetteStack
 from showme.recon.views import ViewSet
@@ -61,13 +62,6 @@ def hull_values(stack: SilhouetteStack, points, alpha: int, beta: int, unseen_ou
     return torch.where((seen >= max(beta, k)) & torch.isfinite(val), val, torch.full_like(val, OUT_OF_VIEW))
 
 
-def lattice_points(lo, voxel, shape):
-    import torch
-
-    axes = [torch.arange(n, dtype=torch.float32) * voxel + float(lo[i]) for i, n in enumerate(shape)]
-    return torch.stack(torch.meshgrid(*axes, indexing="ij"), dim=-1)
-
-
 def robust_hull_field(stack: SilhouetteStack, lo: np.ndarray, hi: np.ndarray, resolution: int, coarse: int,
                       alpha: int, beta: int, unseen_outside: bool = False) -> HullField:
     """The hull field over the box ``lo..hi`` with ``resolution`` cells along its longest side."""
@@ -79,7 +73,7 @@ def robust_hull_field(stack: SilhouetteStack, lo: np.ndarray, hi: np.ndarray, re
     cells_coarse = np.maximum(1, np.ceil((hi - lo) / (voxel_fine * 2 ** levels))).astype(int)
     voxel = voxel_fine * 2 ** levels
     shape = tuple(int(c) + 1 for c in cells_coarse)
-    pts = lattice_points(lo, voxel, shape).reshape(-1, 3).to(stack.device)
+    pts = Lattice(tuple(np.asarray(lo, float).tolist()), voxel, shape).points().reshape(-1, 3).to(stack.device)
     values = hull_values(stack, pts, alpha, beta, unseen_outside).reshape(shape)
     for _ in range(levels):
         up = tuple(2 * (n - 1) + 1 for n in values.shape)
