@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from showme.recon.base import register
 from showme.recon.grid import sh_colour
-from showme.recon.optimise import Batch, GridSurfaceMethod, march_to_surface
+from showme.recon.optimise import Batch, GridSurfaceMethod
 
 
 @register
@@ -32,13 +32,10 @@ class FastDiffRendering(GridSurfaceMethod):
         import torch
         import torch.nn.functional as F
 
-        keep = b.hit_box
-        o, d = b.o[keep], b.d[keep]
+        o, d, hit, t_hit, t_min = b.o, b.d, b.hit, b.t_hit, b.t_min
         M = len(o)
-        hit, t_hit, t_min = march_to_surface(self.grid, o, d, b.near[keep], b.far[keep],
-                                             int(self.conf["coarse_samples"]))
-        mask = b.mask[keep]
-        target = b.rgb[keep]
+        mask = b.mask
+        target = b.rgb
         losses = {}
         sel = hit & (mask > 0)
         if sel.any():

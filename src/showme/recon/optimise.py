@@ -48,7 +48,8 @@ def march_to_surface(grid: FieldGrid, o, d, near, far, samples: int):
 
 
 class Batch:
-    """One batch of rays: origins/directions (object frame), box entry/exit, targets, view ids."""
+    """One batch of rays that enter the box: origins/directions (object frame), box entry/exit, targets,
+    view ids, and the coarse march's ``hit`` / ``t_hit`` / ``t_min`` (:func:`march_to_surface`)."""
 
     def __init__(self, **kw):
         self.__dict__.update(kw)
@@ -58,7 +59,8 @@ class GridSurfaceMethod(ReconMethod):
     """Base of the grid-SDF methods. ``default_conf`` keys shared by all of them:
 
     ``stages``: list of ``[resolution, iterations, blur_px]`` (coarse to fine);
-    ``rays``: rays per batch; ``lr_sdf`` (in voxels per step), ``lr_colour``;
+    ``rays``: rays per batch; ``coarse_samples``: steps of the coarse march;
+    ``lr_sdf`` (in voxels per step), ``lr_colour``;
     ``w_eikonal``, ``w_smooth``; ``alpha_init``: the visual hull's alpha for the
     initial surface as a fraction of the views; ``refine_poses``, ``lr_pose`` (cosine-decayed),
     ``views_per_batch`` (rays of a batch come from that many views when poses are refined),
@@ -69,6 +71,7 @@ class GridSurfaceMethod(ReconMethod):
     needs_rgb = True
     common_conf = {
         "rays": 2048,
+        "coarse_samples": 64,
         "lr_sdf": 0.05,
         "lr_colour": 0.05,
         "w_eikonal": 0.1,
@@ -142,10 +145,13 @@ class GridSurfaceMethod(ReconMethod):
         uv = torch.stack([u, v], -1).float()
         o, d = pixel_rays(self.K[vi], R, t, uv)
         near, far = box_intersection(o, d, self.grid.lat.lo, self.grid.lat.hi)
+        keep = far > near + 1e-6  # rays that miss the box carry no information
+        vi, u, v, o, d, near, far = vi[keep], u[keep], v[keep], o[keep], d[keep], near[keep], far[keep]
         rgb = self.targets[vi, v, u].float() / 255.0
         cls = self.classes[vi, v, u]
+        hit, t_hit, t_min = march_to_surface(self.grid, o, d, near, far, int(self.conf["coarse_samples"]))
         return Batch(o=o, d=d, near=near, far=far, rgb=rgb, mask=(cls > 0).float(), cls=cls, view=vi,
-                     hit_box=far > near + 1e-6)
+                     hit=hit, t_hit=t_hit, t_min=t_min)
 
     # ------------------------------------------------------------------ loop
     def render_loss(self, b: Batch, progress: float) -> dict:  # pragma: no cover - abstract

@@ -17,7 +17,7 @@ import math
 
 from showme.recon.base import register
 from showme.recon.grid import sh_colour
-from showme.recon.optimise import Batch, GridSurfaceMethod, march_to_surface
+from showme.recon.optimise import Batch, GridSurfaceMethod
 
 
 @register
@@ -27,7 +27,6 @@ class NeuSGrid(GridSurfaceMethod):
         **GridSurfaceMethod.common_conf,
         "stages": [[64, 400, 0.0], [128, 600, 0.0], [192, 600, 0.0]],
         "rays": 1024,
-        "coarse_samples": 64,
         "fine_samples": 16,
         "window_voxels": 4.0,
         "lr_sharpness": 0.02,
@@ -48,14 +47,11 @@ class NeuSGrid(GridSurfaceMethod):
         import torch
         import torch.nn.functional as F
 
-        keep = b.hit_box
-        o, d = b.o[keep], b.d[keep]
+        o, d = b.o, b.d
         n_f = int(self.conf["fine_samples"])
         M = len(o)
-        hit, t_hit, t_min = march_to_surface(self.grid, o, d, b.near[keep], b.far[keep],
-                                             int(self.conf["coarse_samples"]))
         with torch.no_grad():
-            t_mid = torch.where(hit, t_hit, t_min)  # render around the first crossing, else the closest approach
+            t_mid = torch.where(b.hit, b.t_hit, b.t_min)  # render around the first crossing, else the closest approach
             half = self.conf["window_voxels"] * self.grid.lat.voxel
             jitter = (torch.rand(M, 1, device=o.device) - 0.5) * (2 * half / n_f)
             te = t_mid[:, None] + torch.linspace(-half, half, n_f + 1, device=o.device)[None] + jitter
@@ -72,8 +68,8 @@ class NeuSGrid(GridSurfaceMethod):
         w = alpha * trans
         opacity = w.sum(1).clamp(1e-4, 1 - 1e-4)
         rgb = (w[..., None] * col).sum(1)
-        mask = b.mask[keep]
+        mask = b.mask
         fg = mask > 0
-        l_rgb = (rgb[fg] - b.rgb[keep][fg]).abs().mean() if fg.any() else rgb.sum() * 0
+        l_rgb = (rgb[fg] - b.rgb[fg]).abs().mean() if fg.any() else rgb.sum() * 0
         l_mask = F.binary_cross_entropy(opacity, mask)
         return {"rgb": l_rgb, "mask": self.conf["w_mask"] * l_mask}
