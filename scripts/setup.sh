@@ -3,7 +3,8 @@
 # the Debian packages): a virtual environment in .venv, torch==2.13.0 FIRST
 # (the local CPU build), then the package with the extras given as arguments.
 #   bash scripts/setup.sh            # the package
-#   bash scripts/setup.sh test       # the package and the test tools
+#   bash scripts/setup.sh test       # the package and the test tools (and chromium, for the report test)
+#   bash scripts/setup.sh ray        # with the ray executor of `showme bench`
 # A stamp file makes a second run with the same pyproject.toml a no-op.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -13,6 +14,8 @@ command -v "$PY" >/dev/null 2>&1 || PY=python3
 
 # Debian packages: EGL and Mesa for offscreen rendering (moderngl on llvmpipe).
 DEB_PACKAGES="${SHOWME_DEB_PACKAGES:-libegl1 libgl1 libegl-mesa0 libgl1-mesa-dri libgles2}"
+# the tests open the HTML report in a real headless browser
+case ",$extras," in *,test,*) DEB_PACKAGES="$DEB_PACKAGES chromium" ;; esac
 missing=""
 for p in $DEB_PACKAGES; do dpkg -s "$p" >/dev/null 2>&1 || missing="$missing $p"; done
 if [ -n "$missing" ]; then

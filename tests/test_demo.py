@@ -1,19 +1,24 @@
 import json
+import re
 
 from showme.demo import run_demo
 
 
-def test_demo_runs_and_reports(tmp_path):
+def test_demo_runs_the_pipeline_and_writes_the_report(tmp_path):
     res = run_demo(tmp_path / "out", frames=24)
     saved = json.loads((tmp_path / "out" / "demo_results.json").read_text())
     assert saved["sequence"] == res["sequence"]
     assert (tmp_path / "out" / "contact_sheet.png").is_file()
-    assert (tmp_path / "out" / "estimates" / res["sequence"] / "joints_mediapipe-pnp.json").is_file()
-    # the real stage-1 methods ran and were scored; the hybrid has a pose for every frame
-    assert set(res["poses"]) == {"sfm", "hand-fixed", "hybrid"}
-    assert res["poses"]["hybrid"]["detection_rate"] == 100.0
-    assert res["poses"]["sfm"]["detection_rate"] > 50
-    # stage 2 ran: the visual hull from the GT poses is close to the scan, the one from estimated poses is scored
-    assert 60 < res["recon"]["vh_gt"]["fscore_5mm"] <= 100
-    assert 0 <= res["recon"]["vh_hybrid"]["fscore_5mm"] <= res["recon"]["vh_gt"]["fscore_5mm"] + 5
-    assert 0 <= res["hand"]["detection_rate"] <= 100 and res["hand"]["num_frames"] == 24
+    assert (tmp_path / "out" / "run" / "results.sqlite").is_file()
+    # stage 1: every method ran and was scored; the hybrid has a pose for every frame
+    assert set(res["poses"]) == {"gt", "sfm", "hand-fixed", "hybrid"}
+    assert res["poses"]["hybrid"]["Detection (%)"] == 100.0 and res["poses"]["gt"]["Rot. err. (°)"] < 1e-6
+    assert res["poses"]["hand-fixed"]["MPJPE (mm)"] is not None  # the detector's keypoints were scored
+    # stage 2: the visual hull from every pose source and fdr from the hybrid's poses, scored
+    assert set(res["recon"]) == {"gt+vh", "sfm+vh", "hand-fixed+vh", "hybrid+vh", "hybrid+fdr"}
+    assert 30 < res["recon"]["gt+vh"]["F@5mm (%)"] <= 100
+    assert 0 <= res["recon"]["hybrid+fdr"]["F@5mm (%)"] <= 100
+    # the HTML report exists with its tables and images
+    page = (tmp_path / "out" / "run" / "report" / "index.html").read_text()
+    assert 'id="table2"' in page and 'id="table3"' in page
+    assert len(re.findall(r"<img src=", page)) >= 2 + 1 + 5

@@ -55,7 +55,7 @@ def _json_default(o):
 @_friendly
 def demo(out: Path = typer.Option(Path("demo_out"), help="Folder for everything the demo writes."),
          frames: int = typer.Option(90, help="Frames of the demo sequence.")):
-    """Run everything the toolkit can do so far on a built-in example, and say what was done."""
+    """The whole pipeline on the built-in synthetic sequence: poses, reconstructions, scores, HTML report."""
     from showme.demo import run_demo
 
     run_demo(out, frames=frames)
@@ -145,6 +145,9 @@ def evaluate_recon(pred: Path = typer.Option(..., help="Predicted mesh or point 
                    transform: Optional[Path] = typer.Option(None, help="Sim(3) pred->GT: a 4x4 JSON list, or "
                                                             "the JSON of `showme evaluate poses`."),
                    icp_scale: bool = typer.Option(False, help="Let ICP estimate a scale."),
+                   pred_units: str = typer.Option("auto", help="Units of the prediction: auto (mm when its box "
+                                                  "is over 1) | m | mm | none (as they are: a mesh from SfM "
+                                                  "poses, scaled by --transform)."),
                    samples: int = typer.Option(200_000, help="Samples per surface."),
                    seed: int = typer.Option(0, help="Sampling seed."),
                    as_json: bool = typer.Option(False, "--json", help="Print one JSON object.")):
@@ -156,7 +159,8 @@ def evaluate_recon(pred: Path = typer.Option(..., help="Predicted mesh or point 
         gt = open_sequence(gt).mesh_path("ho")
     M = _read_transform(transform) if transform is not None else None
     res = evaluate_reconstruction(pred, gt, ReconEvalConfig(samples=samples, seed=seed, align=align,
-                                                            icp_scale=icp_scale), transform=M)
+                                                            icp_scale=icp_scale, pred_units=pred_units),
+                                 transform=M)
     if as_json:
         _print_json(res)
         return
@@ -375,6 +379,88 @@ def reconstruct(sequence: Path = typer.Argument(..., help="A sequence folder."),
         extra = f", refined poses -> {summary['refined_poses']}" if summary["refined_poses"] else ""
         typer.echo(f"{summary['sequence']} [{method}]: {summary['faces']} faces from {summary['views']} views "
                    f"-> {path}{extra}")
+
+
+def _split(text: str) -> list[str]:
+    return [x.strip() for x in text.split(",") if x.strip()]
+
+
+def _parse_method_settings(items: list[str]) -> dict[str, dict]:
+    """``method.key=value`` pairs -> ``{method: {key: value}}`` (values as in ``--set``)."""
+    out: dict[str, dict] = {}
+    for k, v in _parse_settings(items).items():
+        if "." not in k:
+            raise ShowmeError(f"setting '{k}' does not name its method", None,
+                              "write method.key=value, e.g. --set vh.resolution=192")
+        method, key = k.split(".", 1)
+        out.setdefault(method, {})[key] = v
+    return out
+
+
+@app.command()
+@_friendly
+def bench(data_dir: Path = typer.Argument(..., help="A dataset root (or one sequence) in the SHOWMe layout."),
+          poses: str = typer.Option("gt,sfm,hand-fixed,hybrid", help="Stage-1 methods, comma-separated."),
+          recon: str = typer.Option("vh,fdr,sdf", help="Stage-2 methods, comma-separated ('' for none)."),
+          out: Path = typer.Option(..., help="Run folder: results.sqlite, bench.json, cache/, logs/."),
+          sequences: str = typer.Option("", help="Sequence ids to run, comma-separated (default: all)."),
+          executor: str = typer.Option("local", help="local (process pool) | ray | inline (this process)."),
+          workers: Optional[int] = typer.Option(None, help="Parallel cells (default: half the cores)."),
+          address: Optional[str] = typer.Option(None, help="Ray cluster address (with --executor ray); "
+                                                "default: start a local one."),
+          setting: list[str] = typer.Option([], "--set", help="Method setting method.key=value (repeatable), "
+                                            "e.g. --set vh.resolution=192 --set hybrid.masks=background."),
+          estimated_masks: str = typer.Option("auto", help="Masks for stage 2 from estimated poses: auto (the "
+                                              "sequence's own, else the background model) | background | gt."),
+          eval_samples: int = typer.Option(200_000, help="Surface samples of each reconstruction score."),
+          retry_failed: bool = typer.Option(False, help="Also redo failed cells whose settings are unchanged."),
+          report: bool = typer.Option(True, help="Write the HTML report at the end.")):
+    """Run the benchmark grid (sequences x pose methods x reconstruction methods), resumably."""
+    from showme.bench.grid import BenchConfig
+    from showme.bench.runner import run_bench
+    from showme.poses.base import method_names as pose_names
+
+    conf = _parse_method_settings(setting)
+    pose_list, recon_list = _split(poses), _split(recon)
+    known_poses = set(pose_names())
+    cfg = BenchConfig(str(data_dir), poses=pose_list, recon=recon_list, sequences=_split(sequences) or None,
+                      poses_conf={m: c for m, c in conf.items() if m in known_poses},
+                      recon_conf={m: c for m, c in conf.items() if m not in known_poses},
+                      estimated_masks=estimated_masks, eval_samples=eval_samples)
+    summary = run_bench(cfg, out, executor=executor, workers=workers, address=address, retry_failed=retry_failed)
+    typer.echo(f"benchmark: {summary['cells']} cells ({summary['reused']} reused, {summary['ran']} run, "
+               f"{summary['failed']} failed) in {summary['seconds']} s -> {Path(out) / 'results.sqlite'}")
+    if report:
+        from showme.report.build import write_report
+
+        written = write_report(out, "html,md")
+        typer.echo(f"report: {written['html']}")
+
+
+@app.command("report")
+@_friendly
+def report_cmd(run_dir: Path = typer.Argument(..., help="A run folder of `showme bench`."),
+               fmt: str = typer.Option("html", "--format", help="md | latex | csv | html (comma-separated for "
+                                       "several)."),
+               out: Optional[Path] = typer.Option(None, help="Report folder (default: RUN_DIR/report)."),
+               thumbnails: bool = typer.Option(True, help="Render the per-sequence figures (HTML).")):
+    """Write the paper's tables and figures for a benchmark run."""
+    from showme.report.build import write_report
+
+    for f, path in write_report(run_dir, fmt, out, thumbnails=thumbnails).items():
+        typer.echo(f"{f}: {path}")
+
+
+@app.command()
+@_friendly
+def view(run_dir: Path = typer.Argument(..., help="A run folder of `showme bench`."),
+         sequence: str = typer.Option(..., help="The sequence id to show."),
+         port: int = typer.Option(8080, help="Port of the viewer's web page."),
+         host: str = typer.Option("127.0.0.1", help="Address to serve on (0.0.0.0 for other machines).")):
+    """An interactive 3D view of one sequence of a run (needs the extra: pip install 'showme[view]')."""
+    from showme.report.viewer import serve
+
+    serve(run_dir, sequence, port=port, host=host)
 
 
 @app.command("render-masks")

@@ -93,8 +93,23 @@ def geometry_from_arrays(vertices, faces=None, normals=None, units: str | None =
                     None if normals is None else np.asarray(normals, dtype=np.float64), units, None, mesh)
 
 
-def load_geometry(path: str | Path, allow_cloud: bool = True) -> Geometry:
+UNIT_MODES = ("auto", "m", "mm", "none")
+
+
+def _unit_scale(vertices: np.ndarray, units: str, path: Path) -> tuple[str, float]:
+    if units not in UNIT_MODES:
+        raise ShowmeError(f"unknown units '{units}'", path, f"use one of {', '.join(UNIT_MODES)}")
+    if units == "auto":
+        units = detect_units(vertices)
+    return units, (1e-3 if units == "mm" else 1.0)
+
+
+def load_geometry(path: str | Path, allow_cloud: bool = True, units: str = "auto") -> Geometry:
     """Load an OBJ/PLY/GLB/OFF/STL mesh or a PLY/XYZ point cloud, in metres.
+
+    ``units``: ``auto`` (mm when the bounding box is over 1, else m), ``m``, ``mm``, or ``none`` (kept as
+    they are: a mesh in the arbitrary units of scale-free poses, such as SfM's, whose alignment gives
+    the scale).
 
     Textured OBJ files keep their material (``Geometry.mesh.visual``); a
     missing texture image only loses the colours.
@@ -127,8 +142,7 @@ def load_geometry(path: str | Path, allow_cloud: bool = True) -> Geometry:
         if not allow_cloud:
             raise ShowmeError("this is a point cloud, a mesh with faces is needed", path, "export the faces too")
         N = _ply_normals(obj)
-        units = detect_units(V)
-        scale = 1e-3 if units == "mm" else 1.0
+        units, scale = _unit_scale(V, units, path)
         if scale != 1.0:
             obj.vertices = obj.vertices * scale
         return Geometry(V * scale, None, N, units, path, obj)
@@ -138,9 +152,9 @@ def load_geometry(path: str | Path, allow_cloud: bool = True) -> Geometry:
         raise ShowmeError("the mesh is empty (no faces)", path, "re-export a non-empty mesh")
     if not np.all(np.isfinite(obj.vertices)):
         raise ShowmeError("the mesh has non-finite vertex coordinates", path, "repair or re-export the mesh")
-    units = detect_units(obj.vertices)
-    if units == "mm":
-        obj.apply_scale(1e-3)
+    units, scale = _unit_scale(obj.vertices, units, path)
+    if scale != 1.0:
+        obj.apply_scale(scale)
     V = np.asarray(obj.vertices, dtype=np.float64)
     F = np.asarray(obj.faces, dtype=np.int64)
     area = float(obj.area)

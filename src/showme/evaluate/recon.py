@@ -36,6 +36,9 @@ class ReconEvalConfig:
         icp_scale: let ICP estimate a scale too.
         crop_margin: growth of the GT bounding box about its centre (0.05 = 5%).
         thresholds_mm: distance thresholds of the ratio / F-score curves.
+        pred_units: units of a prediction read from a file: ``auto`` (mm when its bounding box is over
+            1), ``m``, ``mm``, or ``none`` (as they are, e.g. the arbitrary units of SfM poses, which
+            the transform scales).
     """
 
     samples: int = 200_000
@@ -44,6 +47,7 @@ class ReconEvalConfig:
     icp_scale: bool = False
     crop_margin: float = 0.05
     thresholds_mm: tuple[int, ...] = field(default_factory=lambda: tuple(range(1, 16)))
+    pred_units: str = "auto"
 
 
 def surface_samples(geom: Geometry, count: int, seed: int) -> tuple[np.ndarray, np.ndarray | None]:
@@ -101,7 +105,7 @@ def evaluate_reconstruction(
         return failed_result("no prediction", config)
     if not isinstance(pred, Geometry):
         try:
-            pred = load_geometry(pred)
+            pred = load_geometry(pred, units=config.pred_units)
         except ShowmeError as e:
             if "empty" in e.problem:
                 return failed_result(e.one_line(), config)

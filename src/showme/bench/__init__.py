@@ -1,0 +1,1 @@
+"""The benchmark: experiment grid, executors, resumable results store (``showme bench``)."""

@@ -1,0 +1,1 @@
+"""Reports of a benchmark run: the paper's tables, figures, the HTML page (``showme report``)."""
