@@ -30,7 +30,7 @@ def _friendly(fn):
             return fn(*args, **kwargs)
         except ShowmeError as e:
             typer.echo(f"showme: error: {e.one_line()}", err=True)
-            raise typer.Exit(2) from None
+            raise typer.Exit(e.exit_code) from None
 
     return wrapper
 
@@ -461,6 +461,47 @@ def view(run_dir: Path = typer.Argument(..., help="A run folder of `showme bench
     from showme.report.viewer import serve
 
     serve(run_dir, sequence, port=port, host=host)
+
+
+@app.command("run")
+@_friendly
+def run_cmd(input_path: Path = typer.Argument(..., metavar="INPUT", help="A video file (mp4/mov/avi/...), a folder "
+                                            "of images, or a sequence folder in the SHOWMe layout."),
+            out: Path = typer.Option(..., help="Output folder (mesh, poses, masks, report; reused on a rerun)."),
+            fx: Optional[float] = typer.Option(None, help="Focal length x in pixels of the input video or images."),
+            fy: Optional[float] = typer.Option(None, help="Focal length y (default: fx)."),
+            cx: Optional[float] = typer.Option(None, help="Principal point x (default: the image centre)."),
+            cy: Optional[float] = typer.Option(None, help="Principal point y (default: the image centre)."),
+            intrinsics: Optional[Path] = typer.Option(None, help="intrinsics.json (SHOWMe layout format) instead."),
+            poses: str = typer.Option("hybrid", help="Stage-1 method."),
+            recon: str = typer.Option("sdf", help="Stage-2 method (vh is written first as a quick preview)."),
+            preview: bool = typer.Option(True, help="Write the vh preview before the main method."),
+            sleeve_color: Optional[str] = typer.Option(None, help="Sleeve colour R,G,B to remove (default: estimated)."),
+            frames: int = typer.Option(1, help="Keep every N-th frame of the input."),
+            max_size: int = typer.Option(640, help="Resize so that the longest side is at most this (0: keep)."),
+            max_frames: int = typer.Option(300, help="At most this many frames, evenly spread (0: all)."),
+            setting: list[str] = typer.Option([], "--set", help="Stage-2 setting key=value (repeatable).")):
+    """Your own video in, a textured mesh out: import, masks, poses, reconstruction, report.
+
+    Exit codes: 0 done, 2 bad input, 3 no hand in the video, 4 nothing moves in the video.
+    """
+    from showme.run.pipeline import RunConfig, run_pipeline
+
+    intr = None
+    if intrinsics is not None:
+        from showme.data.intrinsics import read_intrinsics
+
+        shared, _ = read_intrinsics(intrinsics)
+        if shared is None:
+            raise ShowmeError("no shared camera in the file", intrinsics, "give one \"K\" for all frames")
+        intr = [shared.fx, shared.fy, shared.cx, shared.cy]
+    elif fx is not None:
+        intr = [fx, fy if fy is not None else fx, cx, cy]
+    elif any(v is not None for v in (fy, cx, cy)):
+        raise ShowmeError("--fy/--cx/--cy need --fx", None, "give --fx (and optionally the others)")
+    cfg = RunConfig(poses=poses, recon=recon, preview=preview, intrinsics=intr, sleeve_rgb=_parse_rgb(sleeve_color),
+                    step=frames, max_size=max_size, max_frames=max_frames, recon_conf=_parse_settings(setting))
+    run_pipeline(input_path, out, cfg)
 
 
 @app.command("render-masks")

@@ -11,7 +11,8 @@ class ShowmeError(Exception):
     ``str(err)`` is a single line: ``<path>: <problem>; <fix>``.
     """
 
-    def __init__(self, problem: str, path: str | Path | None = None, fix: str | None = None):
+    def __init__(self, problem: str, path: str | Path | None = None, fix: str | None = None, exit_code: int = 2):
+        self.exit_code = exit_code  # the command's exit status (2 unless a command documents others)
         self.problem = " ".join(str(problem).split())
         self.path = None if path is None else Path(path)
         self.fix = None if fix is None else " ".join(str(fix).split())

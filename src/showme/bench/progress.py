@@ -46,7 +46,7 @@ class RunProgress:
 
     def _text(self) -> str:
         return (f"[showme bench] {self.done + self.reused}/{self.total} done ({self.reused} reused), "
-                f"{self.running} running, {self.failed} failed, elapsed {_duration(time.time() - self.t0)}, "
+                f"{self.running} running or queued, {self.failed} failed, elapsed {_duration(time.time() - self.t0)}, "
                 f"ETA {_duration(self.eta())}")
 
     def started(self) -> None:

@@ -88,7 +88,7 @@ class StructureFromMotion(PoseMethod):
                     "peak_threshold": 0.0033, "mask_dilate_px": 7, "exhaustive_max_frames": 60, "overlap": 12,
                     "min_model_size": 3, "num_threads": -1, "seed": 0, "clahe_clip": 3.0,
                     "domain_size_pooling": False, "estimate_affine_shape": False, "guided_matching": False, "init_min_num_inliers": 100, "abs_pose_min_num_inliers": 30,
-                    "min_num_matches": 15}
+                    "min_num_matches": 15, "refine_focal": False}
 
     def estimate(self, seq: Sequence, work_dir=None) -> PosesFile:
         import cv2
@@ -153,7 +153,8 @@ class StructureFromMotion(PoseMethod):
             pycolmap.match_sequential(db, matching_options=match, pairing_options=pair, device=pycolmap.Device.cpu)
             pairing = f"sequential (overlap {c['overlap']}, quadratic)"
         opts = pycolmap.IncrementalPipelineOptions()
-        opts.ba_refine_focal_length = False
+        # refine_focal: the intrinsics are a guess (a user's video): bundle adjustment refines the focal length
+        opts.ba_refine_focal_length = bool(c["refine_focal"])
         opts.ba_refine_principal_point = False
         opts.ba_refine_extra_params = False
         opts.multiple_models = True
@@ -165,7 +166,7 @@ class StructureFromMotion(PoseMethod):
         opts.mapper.abs_pose_min_num_inliers = c["abs_pose_min_num_inliers"]
         logger.info("%s: incremental mapping of %d frames (%s matching)", seq.seq_id, len(names), pairing)
         recs = pycolmap.incremental_mapping(db, img_dir, work / "models", opts)
-        models, centres, depth_scales = [], [], []
+        models, centres, depth_scales, cameras = [], [], [], []
         for rec in (recs or {}).values():
             poses = {}
             for image in rec.images.values():
@@ -178,12 +179,15 @@ class StructureFromMotion(PoseMethod):
                 models.append(poses)
                 centres.append(np.median(pts, axis=0).tolist() if len(pts) else None)
                 depth_scales.append(depth_scale(seq, rec) if seq.has_depth else None)
+                cameras.append([list(map(float, cam.params)) for cam in rec.cameras.values()])
         order = sorted(range(len(models)), key=lambda i: len(models[i]), reverse=True)
         models, centres = [models[i] for i in order], [centres[i] for i in order]
         depth_scales = [depth_scales[i] for i in order]
+        cameras = [cameras[i] for i in order]
         info = {"pairing": pairing, "num_models": len(models), "model_sizes": [len(m) for m in models],
                 "object_centres": centres,  # median of each model's 3-D points (hand-object pixels only)
                 "depth_scales": depth_scales,  # metres per model unit, from the sensor depth (None without depth)
+                "cameras": cameras,  # per model: the PINHOLE params fx, fy, cx, cy of each camera after mapping
                 "other_models": [{f: T.tolist() for f, T in m.items()} for m in models[1:]]}
         if not models:
             info["failure"] = "no model: too few features or matches (texture-less object, or bad masks)"

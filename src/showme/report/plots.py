@@ -32,12 +32,21 @@ def plot_sorted_fscores(cells: list[dict], path: str | Path) -> Path:
         f = np.sort([c["metrics"].get("fscore_5mm") or 0.0 for c in rows])
         x = np.arange(1, len(f) + 1)
         ax.plot(x, f, marker="o", markersize=3, label=f"{pm} + {rm}")
-    ax.set_xlabel("sequence (sorted by F-score)")
-    ax.set_ylabel("F-score@5mm (%)")
+    from matplotlib.ticker import MaxNLocator
+
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    return _percent_plot(plt, fig, ax, "sequence (sorted by F-score)", "F-score@5mm (%)",
+                         "F-score@5mm per sequence, sorted", path)
+
+
+def _percent_plot(plt, fig, ax, xlabel: str, ylabel: str, title: str, path) -> Path:
+    """Labels, a 0-100 y axis, grid and legend; save to ``path`` and close."""
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
     ax.set_ylim(0, 100)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, ncol=2)
-    ax.set_title("F-score@5mm per sequence, sorted")
+    ax.set_title(title)
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
@@ -54,29 +63,23 @@ def plot_fscore_vs_threshold(cells: list[dict], path: str | Path) -> Path:
             continue
         mean = [np.mean([cv.get(str(t), 0.0) for cv in curves]) for t in ts]
         ax.plot(ts, mean, marker=".", label=f"{pm} + {rm}")
-    ax.set_xlabel("threshold (mm)")
-    ax.set_ylabel("F-score (%), mean over sequences")
-    ax.set_ylim(0, 100)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, ncol=2)
-    ax.set_title("F-score against the distance threshold")
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
-    return Path(path)
+    return _percent_plot(plt, fig, ax, "threshold (mm)", "F-score (%), mean over sequences",
+                         "F-score against the distance threshold", path)
 
 
 def plot_camera_paths(gt: dict[str, np.ndarray], estimated: dict[str, dict[str, np.ndarray | None]],
                       path: str | Path, title: str = "") -> Path:
-    """``gt``: fid -> GT cam_from_obj; ``estimated``: method -> (fid -> aligned cam_from_obj or None)."""
+    """``gt``: fid -> GT cam_from_obj (may be empty: a user's video); ``estimated``: method -> (fid -> aligned
+    cam_from_obj or None)."""
     from showme.geometry.transforms import camera_center
 
     plt = _pyplot()
     fig = plt.figure(figsize=(4.8, 4.2), dpi=110)
     ax = fig.add_subplot(projection="3d")
-    frames = sorted(gt)
-    C = camera_center(np.stack([gt[f] for f in frames])) * 100
-    ax.plot(C[:, 0], C[:, 1], C[:, 2], color="k", linewidth=2, label="GT")
+    frames = sorted(gt) if gt else sorted({f for poses in estimated.values() for f in poses})
+    if gt:
+        C = camera_center(np.stack([gt[f] for f in frames])) * 100
+        ax.plot(C[:, 0], C[:, 1], C[:, 2], color="k", linewidth=2, label="GT")
     for name, poses in estimated.items():
         fs = [f for f in frames if poses.get(f) is not None]
         if not fs:

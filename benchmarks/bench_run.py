@@ -1,0 +1,82 @@
+"""`showme run` on a 20-second 640x360 video: wall time per stage (target: under 10 minutes in total on
+2 cores) and the F-score of the mesh against the GT scan.
+
+The video is encoded here from a synthetic sequence (`--frames` frames at 30 frames/s, generated once into
+bench_data/run_video/); `showme run` then runs with its defaults (hybrid poses, the vh preview, sdf) and
+no intrinsics, in a fresh folder, as a user's video would. With --true-intrinsics it is given the
+sequence's camera instead.
+
+Run: .venv/bin/python benchmarks/bench_run.py [--frames 600] [--recon sdf] [--true-intrinsics]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def main() -> None:
+    import cv2
+    import numpy as np
+
+    from showme.data import open_sequence
+    from showme.evaluate.recon import ReconEvalConfig, evaluate_reconstruction
+    from showme.synth.generate import HAND_SHAPES, SequenceSpec, SynthConfig, generate_dataset
+
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--frames", type=int, default=600)
+    ap.add_argument("--recon", default="sdf")
+    ap.add_argument("--true-intrinsics", action="store_true")
+    args = ap.parse_args()
+    base = ROOT / "bench_data" / f"run_video_{args.frames}"
+    video = base / "video.mp4"
+    if not video.is_file():
+        t0 = time.time()
+        cfg = SynthConfig(sequences=1, frames=args.frames, width=640, height=360, background="photo",
+                          specs=[SequenceSpec("006_mustard_bottle", "textured", "power", HAND_SHAPES[1], 2, 1)])
+        (seq_dir,) = generate_dataset(base / "data", cfg, overwrite=True)
+        seq = open_sequence(seq_dir)
+        vw = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*"mp4v"), 30.0, (640, 360))
+        for f in seq.frame_ids:
+            vw.write(cv2.cvtColor(seq.rgb(f), cv2.COLOR_RGB2BGR))
+        vw.release()
+        print(f"generated {args.frames} frames and encoded {video} in {time.time() - t0:.0f} s")
+    seq = open_sequence(next(p for p in (base / "data").iterdir() if p.is_dir()))
+    out = base / f"out_{args.recon}{'_K' if args.true_intrinsics else ''}"
+    shutil.rmtree(out, ignore_errors=True)
+    cmd = [sys.executable, "-m", "showme", "run", str(video), "--out", str(out), "--recon", args.recon]
+    if args.true_intrinsics:
+        K = seq.intrinsics()
+        cmd += ["--fx", str(K.fx), "--fy", str(K.fy), "--cx", str(K.cx), "--cy", str(K.cy)]
+    t0 = time.time()
+    res = subprocess.run(cmd, capture_output=True, text=True)
+    total = time.time() - t0
+    if res.returncode != 0:
+        print(res.stdout[-2000:], res.stderr[-3000:])
+        raise SystemExit(f"showme run failed (exit {res.returncode})")
+    rec = json.loads((out / "run.json").read_text())
+    print(f"showme run on a {args.frames / 30:.0f}-second 640x360 video ({args.frames} frames), recon {args.recon}, "
+          f"{'true intrinsics' if args.true_intrinsics else 'no intrinsics given'}:")
+    for name, st in rec["stages"].items():
+        extra = {k: v for k, v in st.items() if k in ("frames", "source", "posed", "metric_scale", "faces", "units")}
+        print(f"   {name:10s} {st.get('seconds') or 0:7.1f} s  {extra}")
+    print(f"   total      {total:7.1f} s wall (target: under 600 s on 2 cores)")
+    metric = rec["stages"]["poses"]["metric_scale"]
+    for mesh in ("preview_vh.ply", "mesh.ply"):
+        if (out / mesh).is_file():
+            r = evaluate_reconstruction(out / mesh, seq.ho_mesh(), ReconEvalConfig(
+                align="icp", icp_scale=not metric, pred_units="m" if metric else "none"))
+            print(f"   {mesh:15s} F@5mm {r['fscore_5mm']:.1f}%, F@2mm {r['fscore_2mm']:.1f}%, Acc. {r['acc_cm']:.2f} cm, "
+                  f"Comp. {r['comp_cm']:.2f} cm (after a global registration + ICP"
+                  f"{' with scale' if not metric else ''})")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,97 @@
+"""Colours for a reconstructed mesh from its posed frames, and turntable renders of it.
+
+Each vertex takes the weighted mean of the frame colours it projects to, over the views that see
+it: in front of the camera, facing it (weight: the cosine between its normal and the view ray),
+and not hidden (its depth within 1% of the mesh's depth image at that pixel, ray cast with embree).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from showme.geometry.camera import Intrinsics
+
+
+def _depth_image(mesh, intr: Intrinsics, cam_from_obj: np.ndarray) -> np.ndarray:
+    from showme.geometry.raycast import render_depth_labels
+
+    depth, _ = render_depth_labels([(mesh, 1)], intr, cam_from_obj)
+    return depth
+
+
+def vertex_colours(mesh, views: list[tuple[np.ndarray, Intrinsics, np.ndarray]], scale: float = 0.5) -> np.ndarray:
+    """``Vx3`` uint8 colours of ``mesh`` (object frame) from ``views``: ``(rgb HxWx3, intrinsics, cam_from_obj)``.
+
+    Depth tests run at ``scale`` times the image size. Vertices no view sees are grey.
+    """
+    V = np.asarray(mesh.vertices, float)
+    N = np.asarray(mesh.vertex_normals, float)
+    acc = np.zeros((len(V), 3))
+    wsum = np.zeros(len(V))
+    for rgb, intr, T in views:
+        h, w = rgb.shape[:2]
+        small = intr.scaled(max(1, int(w * scale)), max(1, int(h * scale)))
+        depth = _depth_image(mesh, small, T)
+        Xc = V @ T[:3, :3].T + T[:3, 3]
+        z = Xc[:, 2]
+        front = z > 1e-6
+        u = small.fx * Xc[:, 0] / np.where(front, z, 1) + small.cx
+        v = small.fy * Xc[:, 1] / np.where(front, z, 1) + small.cy
+        ui, vi = np.floor(u).astype(int), np.floor(v).astype(int)
+        inside = front & (ui >= 0) & (vi >= 0) & (ui < small.width) & (vi < small.height)
+        idx = np.nonzero(inside)[0]
+        d = depth[vi[idx], ui[idx]]
+        visible = (d > 0) & (np.abs(z[idx] - d) < 0.01 * d + 1e-4)
+        idx = idx[visible]
+        ray = -Xc[idx] / np.linalg.norm(Xc[idx], axis=1, keepdims=True)
+        cos = np.sum((N[idx] @ T[:3, :3].T) * ray, axis=1)
+        keep = cos > 0.2
+        idx, cos = idx[keep], cos[keep]
+        U = np.clip((u[idx] / scale).astype(int), 0, w - 1)
+        Vv = np.clip((v[idx] / scale).astype(int), 0, h - 1)
+        acc[idx] += cos[:, None] * rgb[Vv, U].astype(float)
+        wsum[idx] += cos
+    out = np.full((len(V), 3), 128.0)
+    seen = wsum > 0
+    out[seen] = acc[seen] / wsum[seen, None]
+    return out.clip(0, 255).astype(np.uint8)
+
+
+def turntable(mesh, colours: np.ndarray | None, count: int = 8, size: int = 240, elevation_deg: float = 20.0):
+    """``count`` views of ``mesh`` around its vertical (object y) axis, as one ``size x (count*size) x 3`` image."""
+    from showme.geometry.rotations import rotation_about_axis
+
+    centre = mesh.bounds.mean(0)
+    radius = float(np.linalg.norm(mesh.extents)) * 0.5
+    f = size * 1.2
+    intr = Intrinsics(f, f, size / 2, size / 2, size, size)
+    dist = radius * 2.6
+    tiles = []
+    for k in range(count):
+        yaw = 2 * np.pi * k / count
+        R = rotation_about_axis([1, 0, 0], np.deg2rad(elevation_deg)) @ rotation_about_axis([0, 1, 0], yaw)
+        T = np.eye(4)
+        T[:3, :3] = R
+        T[:3, 3] = np.array([0, 0, dist]) - R @ centre
+        tiles.append(_shade(mesh, colours, intr, T))
+    return np.concatenate(tiles, axis=1)
+
+
+def _shade(mesh, colours, intr: Intrinsics, cam_from_obj: np.ndarray) -> np.ndarray:
+    from showme.geometry.raycast import pixel_rays
+
+    dirs_cam, _ = pixel_rays(intr)
+    Tinv = np.linalg.inv(cam_from_obj)
+    dirs = dirs_cam @ Tinv[:3, :3].T
+    origins = np.broadcast_to(Tinv[:3, 3], dirs.shape).copy()
+    img = np.full((intr.height * intr.width, 3), 255.0)
+    tri, ray, loc = mesh.ray.intersects_id(origins, dirs, multiple_hits=False, return_locations=True)
+    if len(ray):
+        shade = np.clip(np.abs(np.sum(mesh.face_normals[tri] * dirs[ray], axis=1)), 0.25, 1.0)
+        if colours is None:
+            base = np.full((len(ray), 3), 180.0)
+        else:
+            faces = mesh.faces[tri]
+            base = colours[faces].astype(float).mean(1)
+        img[ray] = base * (0.35 + 0.65 * shade[:, None])
+    return img.reshape(intr.height, intr.width, 3).clip(0, 255).astype(np.uint8)

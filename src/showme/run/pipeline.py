@@ -1,0 +1,338 @@
+"""``showme run INPUT --out OUT_DIR``: a user's own recording in, a mesh and a report out.
+
+Stages, each writing files into ``OUT_DIR`` and reused on a rerun when its inputs and settings are
+unchanged (so an interrupted run picks up where it stopped):
+
+1. ``import``: the frames into the SHOWMe layout (``OUT/sequence/``, :mod:`showme.run.frames`); a
+   sequence folder in the layout is used in place.
+2. ``masks``: the sequence's own when it has them, else the static-background model minus the
+   sleeve colour (:mod:`showme.poses.masks`), written as ``masks/`` (hand and object as one label).
+   A short check that a hand is seen at all comes first.
+3. ``intrinsics``: the ones given (``--fx --fy --cx --cy`` or ``--intrinsics FILE``), else a default
+   from the image size (a 70° horizontal field of view, the principal point at the centre), refined
+   by SfM with the focal length free when SfM registers at least half of the frames. Written as
+   ``intrinsics.json``; ``run.json`` says which was used.
+4. ``poses``: stage 1 (default ``hybrid``), ``OUT/poses.json``.
+5. ``preview``: the visual hull (``OUT/preview_vh.ply``), written before the slower method.
+6. ``mesh``: stage 2 (default ``sdf``), ``OUT/mesh.ply`` and ``OUT/mesh.glb`` with vertex colours
+   from the frames; in metres when the poses are metric (the hand gives the scale).
+7. ``report``: ``OUT/index.html`` with frames, masks, the camera path and turntable renders.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from showme.errors import ShowmeError
+from showme.log import logger
+
+DEFAULT_HFOV_DEG = 70.0
+EXIT_NO_HAND = 3
+EXIT_STATIC = 4
+
+
+@dataclass
+class RunConfig:
+    """Everything ``showme run`` does (saved in ``OUT/run.json``)."""
+
+    poses: str = "hybrid"
+    recon: str = "sdf"
+    preview: bool = True
+    intrinsics: list[float | None] | None = None  # fx, fy, cx, cy in pixels of the input (cx, cy None: centre)
+    sleeve_rgb: list[float] | None = None
+    step: int = 1
+    max_size: int = 640
+    max_frames: int = 300  # a longer video is subsampled evenly to this many frames (0: keep all)
+    blur_ratio: float = 0.35
+    recon_conf: dict = field(default_factory=dict)
+    poses_conf: dict = field(default_factory=dict)
+
+
+def _say(msg: str) -> None:
+    print(msg, flush=True)
+
+
+def stage_key(previous: str, **settings) -> str:
+    """The key of a stage: a hash of the previous stage's key and this stage's own settings, so a change
+    anywhere upstream redoes every stage after it."""
+    import hashlib
+
+    return hashlib.sha1(json.dumps([previous, settings], sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
+class RunRecord:
+    """``OUT/run.json``: the config, and per stage its status, key, seconds and what it found."""
+
+    def __init__(self, out: Path, config: RunConfig):
+        self.path = out / "run.json"
+        old = json.loads(self.path.read_text()) if self.path.is_file() else {}
+        self.data = {"config": asdict(config), "stages": old.get("stages", {})}
+
+    def stage(self, name: str) -> dict:
+        return self.data["stages"].get(name, {})
+
+    def current(self, name: str, key: str) -> bool:
+        """Whether stage ``name`` finished earlier with inputs and settings of key ``key``."""
+        st = self.stage(name)
+        return st.get("status") == "done" and st.get("key") == key
+
+    def done(self, name: str, **info) -> None:
+        self.data["stages"][name] = {"status": "done", **info}
+        self.save()
+
+    def failed(self, name: str, error: str) -> None:
+        self.data["stages"][name] = {"status": "failed", "error": error}
+        self.save()
+
+    def save(self) -> None:
+        tmp = self.path.with_suffix(".tmp")
+        tmp.write_text(json.dumps(self.data, indent=1, default=str))
+        tmp.replace(self.path)
+
+
+def default_intrinsics(width: int, height: int, hfov_deg: float = DEFAULT_HFOV_DEG):
+    """A pinhole camera for ``width x height`` images with a ``hfov_deg`` horizontal field of view."""
+    from showme.geometry.camera import Intrinsics
+
+    f = width / (2 * np.tan(np.deg2rad(hfov_deg) / 2))
+    return Intrinsics(f, f, width / 2, height / 2, width, height)
+
+
+def run_pipeline(input_path: str | Path, out: str | Path, config: RunConfig | None = None) -> dict:
+    """Run every stage of ``showme run`` on ``input_path`` into ``out``; returns the run record.
+
+    A stage is reused when it finished before with the same key (its settings and its inputs' keys);
+    an error keeps every file already written and is recorded in ``run.json`` under its stage.
+    """
+    config = config or RunConfig()
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    rec = RunRecord(out, config)
+    stage = "import"
+    try:
+        seq, key = _import(Path(input_path), out, config, rec)
+        stage = "masks"
+        seq, key = _masks(seq, config, rec, key)
+        stage = "intrinsics"
+        seq, key = _intrinsics(seq, out, config, rec, key)
+        stage = "poses"
+        poses_path, key = _poses(seq, out, config, rec, key)
+        if config.preview and config.recon != "vh":
+            stage = "preview"
+            _mesh(seq, poses_path, "vh", out / "preview_vh.ply", {}, rec, "preview", key)
+        stage = "mesh"
+        _mesh(seq, poses_path, config.recon, out / "mesh.ply", config.recon_conf, rec, "mesh", key)
+        stage = "report"
+        from showme.run.page import write_page
+
+        page = write_page(out, seq, poses_path, rec.data)
+        rec.done("report", page=str(page))
+    except ShowmeError as e:
+        rec.failed(stage, e.one_line())
+        raise
+    except KeyboardInterrupt:
+        rec.failed(stage, "interrupted")
+        _say(f"showme run: interrupted during '{stage}'; rerun the same command to continue from there")
+        raise
+    _say(f"\nshowme run: done. Mesh: {out / 'mesh.ply'} and {out / 'mesh.glb'}; report: {out / 'index.html'}")
+    return rec.data
+
+
+def _import(source: Path, out: Path, config: RunConfig, rec: RunRecord):
+    from showme.data.sequence import open_sequence
+    from showme.run.frames import ImportConfig, import_frames, input_kind
+
+    t0 = time.time()
+    kind = input_kind(source)
+    if kind == "sequence":
+        seq = open_sequence(source)
+        key = stage_key("", source=str(source.resolve()))
+        rec.done("import", key=key, kind=kind, sequence=str(seq.path), frames=len(seq.frame_ids), seconds=0.0)
+        return seq, key
+    seq_dir = out / "sequence"
+    icfg = ImportConfig(config.step, config.max_size, config.blur_ratio, config.max_frames)
+    key = stage_key("", source=str(source.resolve()), size=source.stat().st_size, config=asdict(icfg))
+    if rec.current("import", key) and (seq_dir / "import.json").is_file():
+        _say(f"1. import: reusing {seq_dir} ({rec.stage('import')['frames']} frames)")
+        return open_sequence(seq_dir), key
+    if seq_dir.exists():
+        import shutil
+
+        shutil.rmtree(seq_dir)
+    _say(f"1. import: frames of {source} ({kind}) -> {seq_dir}")
+    r = import_frames(source, seq_dir, icfg)
+    _say(f"   {len(r['frames'])} frames at {r['size'][0]}x{r['size'][1]} (input {r['input_size'][0]}x"
+         f"{r['input_size'][1]}, every {config.step}), {len(r['dropped_blurry'])} blurry frame(s) dropped")
+    rec.done("import", key=key, kind=kind, sequence=str(seq_dir), frames=len(r["frames"]),
+             dropped_blurry=len(r["dropped_blurry"]), seconds=round(time.time() - t0, 2))
+    return open_sequence(seq_dir), key
+
+
+def _hand_check(seq, samples: int = 15) -> int:
+    """How many of ``samples`` evenly spaced frames show a hand to the detector; an error when none."""
+    from showme.poses.detector import HandDetector
+
+    ids = seq.frame_ids
+    pick = [ids[int(i)] for i in np.linspace(0, len(ids) - 1, min(samples, len(ids)))]
+    with HandDetector(video=False) as det:
+        found = sum(det.detect(seq.rgb(f)) is not None for f in pick)
+    if found == 0:
+        raise ShowmeError(f"no hand found in any of {len(pick)} frames spread over the video", seq.path / "rgb",
+                          "film the hand holding the object in view (the hand gives the poses and the scale)",
+                          exit_code=EXIT_NO_HAND)
+    return found
+
+
+def _masks(seq, config: RunConfig, rec: RunRecord, key: str):
+    from showme.data.layout import LABEL_OBJECT
+    from showme.data.sequence import open_sequence
+    from showme.data.writer import SequenceWriter
+    from showme.poses.masks import MaskSource
+
+    own = rec.stage("import").get("kind") == "sequence" and seq.has_masks
+    key = stage_key(key, sleeve_rgb=config.sleeve_rgb, own=own)
+    if rec.current("masks", key):
+        _say(f"2. masks: reusing ({rec.stage('masks')['source']})")
+        return seq, key
+    t0 = time.time()
+    if own:
+        found = _hand_check(seq)
+        _say("2. masks: the sequence's own")
+        rec.done("masks", key=key, source="the sequence's own masks", hand_check=found,
+                 seconds=round(time.time() - t0, 2))
+        return seq, key
+    _say("2. masks: static-background model minus the sleeve colour")
+    try:
+        src = MaskSource(seq, "background", config.sleeve_rgb)
+    except ShowmeError as e:
+        if "hardly change" in e.problem:
+            raise ShowmeError(e.problem, e.path, e.fix, exit_code=EXIT_STATIC) from None
+        raise
+    found = _hand_check(seq)
+    w = SequenceWriter(seq.path)
+    areas = []
+    for fid in seq.frame_ids:
+        m = src(fid)
+        areas.append(float(m.mean()))
+        w.write_mask(fid, (m * LABEL_OBJECT).astype(np.uint8))
+    sleeve = None if src._bg.sleeve_rgb is None else [float(x) for x in src._bg.sleeve_rgb]
+    rec.done("masks", key=key, source="static-background model minus the sleeve colour", sleeve_rgb=sleeve,
+             hand_check=found, mean_area=round(float(np.mean(areas)), 4), empty=int(sum(a == 0 for a in areas)),
+             seconds=round(time.time() - t0, 2))
+    return open_sequence(seq.path), key
+
+
+def _intrinsics(seq, out: Path, config: RunConfig, rec: RunRecord, key: str):
+    """Write the intrinsics (given, or estimated) into the sequence; returns the sequence reopened."""
+    from showme.data.intrinsics import write_intrinsics
+    from showme.data.sequence import open_sequence
+    from showme.geometry.camera import Intrinsics
+    from showme.poses.run import estimate_poses
+
+    own = rec.stage("import").get("kind") == "sequence" and (seq.path / "intrinsics.json").is_file()
+    key = stage_key(key, intrinsics=config.intrinsics, own=own)
+    if rec.current("intrinsics", key) and (seq.path / "intrinsics.json").is_file():
+        _say(f"3. intrinsics: reusing ({rec.stage('intrinsics')['source']})")
+        return seq, key
+    t0 = time.time()
+    w, h = seq.intrinsics().width, seq.intrinsics().height
+    if config.intrinsics is not None:  # in pixels of the input: scaled by the import's resize
+        fx, fy, cx, cy = config.intrinsics
+        imp = json.loads((seq.path / "import.json").read_text()) if (seq.path / "import.json").is_file() else {}
+        s = imp["size"][0] / imp["input_size"][0] if imp.get("input_size") else 1.0
+        cx = (cx * s) if cx is not None else w / 2
+        cy = (cy * s) if cy is not None else h / 2
+        intr, source = Intrinsics(fx * s, fy * s, cx, cy, w, h), "given" + (f" (scaled by {s:.3f} with the frames)"
+                                                                           if s != 1.0 else "")
+    elif own:
+        intr, source = seq.intrinsics(), "the sequence's intrinsics.json"
+    else:
+        intr = default_intrinsics(w, h)
+        write_intrinsics(seq.path / "intrinsics.json", intr)
+        seq = open_sequence(seq.path)
+        _say(f"3. intrinsics: none given; default from the image size (fx = fy = {intr.fx:.1f} px, a "
+             f"{DEFAULT_HFOV_DEG:.0f} deg field of view), refined by SfM with the focal length free")
+        source = "default from the image size"
+        pf, _ = estimate_poses(seq, "sfm", out / "work" / "poses_sfm_focal.json",
+                               {"refine_focal": True, "sleeve_rgb": config.sleeve_rgb}, force=True)
+        registered = sum(T is not None for T in pf.poses.values())
+        cams = (pf.info.get("cameras") or [[]])[0]
+        verdict = f"SfM registered {registered}/{len(pf.poses)} frames: not enough to refine it"
+        if registered >= 0.5 * len(pf.poses) and cams:
+            fx, fy = cams[0][:2]
+            # an object turning in front of the camera constrains the focal length weakly: keep SfM's value
+            # only when its two focal lengths agree and it stays near the default
+            if abs(fx - fy) < 0.02 * fx and 0.7 < fx / intr.fx < 1.4:
+                intr = Intrinsics(fx, fy, intr.cx, intr.cy, w, h)
+                source = f"refined by SfM ({registered}/{len(pf.poses)} frames registered)"
+            else:
+                verdict = (f"SfM's focal lengths {fx:.1f} / {fy:.1f} px were rejected: they disagree by over 2% "
+                           "or are far from the default")
+        if source.startswith("default"):
+            source += f" ({verdict})"
+    if not own:
+        write_intrinsics(seq.path / "intrinsics.json", intr)
+    _say(f"   intrinsics {source}: fx {intr.fx:.1f}, fy {intr.fy:.1f}, cx {intr.cx:.1f}, cy {intr.cy:.1f}")
+    rec.done("intrinsics", key=key, source=source, fx=intr.fx, fy=intr.fy, cx=intr.cx, cy=intr.cy,
+             seconds=round(time.time() - t0, 2))
+    return open_sequence(seq.path), key
+
+
+def _poses(seq, out: Path, config: RunConfig, rec: RunRecord, key: str):
+    from showme.poses.run import estimate_poses
+
+    conf = dict(config.poses_conf)
+    if config.sleeve_rgb is not None and "sleeve_rgb" not in conf:
+        conf["sleeve_rgb"] = config.sleeve_rgb
+    key = stage_key(key, method=config.poses, conf=conf)
+    fresh = not rec.current("poses", key)
+    t0 = time.time()
+    _say(f"4. poses: {config.poses}" + ("" if fresh else " (reusing)"))
+    pf, path = estimate_poses(seq, config.poses, out / "poses.json", conf, force=fresh)
+    n = sum(T is not None for T in pf.poses.values())
+    if n == 0:
+        raise ShowmeError(f"stage 1 ({config.poses}) placed no frame", path,
+                          "check the masks in masks/ and that the hand is visible; try --poses sfm or hand-fixed")
+    _say(f"   {n}/{len(pf.poses)} frames posed, "
+         f"{'metric scale (from the hand)' if pf.metric_scale else 'scale unknown'}")
+    rec.done("poses", key=key, method=config.poses, posed=n, frames=len(pf.poses), metric_scale=pf.metric_scale,
+             file=str(path), seconds=round(time.time() - t0, 2) if fresh else rec.stage("poses").get("seconds"))
+    return path, key
+
+
+def _mesh(seq, poses_path: Path, method: str, out_mesh: Path, conf: dict, rec: RunRecord, stage: str,
+          key: str) -> None:
+    import trimesh
+
+    from showme.data.poses_file import read_poses
+    from showme.recon.run import reconstruct
+    from showme.run.colour import vertex_colours
+
+    key = stage_key(key, method=method, conf=conf)
+    if rec.current(stage, key) and out_mesh.is_file() and out_mesh.with_suffix(".glb").is_file():
+        _say(f"{'5' if stage == 'preview' else '6'}. {stage}: reusing {out_mesh}")
+        return
+    t0 = time.time()
+    _say(f"{'5' if stage == 'preview' else '6'}. {stage}: {method}")
+    pf = read_poses(poses_path)
+    reconstruct(seq, pf, method, out=out_mesh, conf=conf, force=True)
+    mesh = trimesh.load(out_mesh, process=False)
+    posed = [f for f in seq.frame_ids if pf.poses.get(f) is not None]
+    refined = out_mesh.with_name(out_mesh.stem + ".poses.json")
+    poses = read_poses(refined).poses if refined.is_file() else pf.poses
+    pick = [posed[int(i)] for i in np.linspace(0, len(posed) - 1, min(24, len(posed)))]
+    mesh.visual = trimesh.visual.ColorVisuals(mesh, vertex_colors=vertex_colours(
+        mesh, [(seq.rgb(f), seq.intrinsics(f), poses[f]) for f in pick]))
+    mesh.export(str(out_mesh))
+    glb = out_mesh.with_suffix(".glb")
+    mesh.export(str(glb))
+    units = "m" if pf.metric_scale else "arbitrary (scale unknown)"
+    ext = np.ptp(mesh.vertices, axis=0)
+    _say(f"   {len(mesh.faces)} faces, extent {ext[0]:.3f} x {ext[1]:.3f} x {ext[2]:.3f} {units} -> {out_mesh}, {glb}")
+    rec.done(stage, key=key, method=method, mesh=str(out_mesh), glb=str(glb), faces=int(len(mesh.faces)),
+             units=units, seconds=round(time.time() - t0, 2))

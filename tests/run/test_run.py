@@ -1,0 +1,128 @@
+"""`showme run`: a video the test encodes from a synthetic sequence, in; a coloured mesh, poses, masks
+and a report, out; reruns reuse the stages; bad videos give a message and their exit code."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from showme.cli import app
+from showme.run.pipeline import EXIT_NO_HAND, EXIT_STATIC, RunConfig, run_pipeline
+
+runner = CliRunner()
+FPS = 6.0  # 60 frames = 10 s of the generator's motion: about two turns of the object
+
+
+def _write_video(path, frames, fps=FPS):
+    import cv2
+
+    h, w = frames[0].shape[:2]
+    vw = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), fps, (w, h))
+    for f in frames:
+        vw.write(cv2.cvtColor(np.ascontiguousarray(f), cv2.COLOR_RGB2BGR))
+    vw.release()
+    return path
+
+
+@pytest.fixture(scope="module")
+def video(tmp_path_factory):
+    """A 60-frame 480x270 mp4 of a synthetic sequence (cracker box, power grasp, photo background)."""
+    from showme.data import open_sequence
+    from showme.synth.generate import HAND_SHAPES, SequenceSpec, SynthConfig, generate_dataset
+
+    d = tmp_path_factory.mktemp("video")
+    cfg = SynthConfig(sequences=1, frames=60, width=480, height=270, fps=FPS, depth_noise=False, motion_blur=False,
+                      background="photo",
+                      specs=[SequenceSpec("003_cracker_box", "textured", "power", HAND_SHAPES[0], 1, 0)])
+    (seq_dir,) = generate_dataset(d / "data", cfg)
+    seq = open_sequence(seq_dir)
+    return _write_video(d / "video.mp4", [seq.rgb(f) for f in seq.frame_ids]), seq
+
+
+def _fscore(out, seq) -> float:
+    from showme.evaluate.recon import ReconEvalConfig, evaluate_reconstruction
+
+    rec = json.loads((out / "run.json").read_text())
+    metric = rec["stages"]["poses"]["metric_scale"]
+    # the mesh is in the frame of the estimated poses: scored after a global registration refined by ICP
+    r = evaluate_reconstruction(out / "mesh.ply", seq.ho_mesh(), ReconEvalConfig(
+        align="icp", icp_scale=not metric, pred_units="m" if metric else "none", samples=50_000))
+    return r["fscore_5mm"]
+
+
+def test_video_in_mesh_out_and_rerun_reuses(video, tmp_path):
+    path, seq = video
+    out = tmp_path / "out"
+    rec = run_pipeline(path, out, RunConfig(recon="vh", preview=False))
+    st = rec["stages"]
+    assert st["import"]["frames"] == 60 and st["masks"]["source"].startswith("static-background")
+    assert st["intrinsics"]["source"].startswith(("default", "refined"))
+    assert st["poses"]["posed"] == 60 and st["poses"]["metric_scale"] is True
+    for name in ("mesh.ply", "mesh.glb", "poses.json", "index.html", "figures/turntable_mesh.png",
+                 "figures/frames_masks.png", "figures/camera_path.png"):
+        assert (out / name).is_file(), name
+    assert len(list((out / "sequence" / "masks").glob("*.png"))) == 60
+    import trimesh
+
+    mesh = trimesh.load(out / "mesh.ply", process=False)
+    colours = np.asarray(mesh.visual.vertex_colors)[:, :3]
+    assert colours.std() > 5  # coloured from the frames, not one flat grey
+    # metric scale from the hand: about the size of the scan (cracker box and hand, ~25 cm)
+    assert 0.1 < np.ptp(mesh.vertices, axis=0).max() < 0.6
+    f = _fscore(out, seq)
+    print(f"showme run, no intrinsics given ({st['intrinsics']['source']}): F@5mm {f:.1f}%")
+    assert f > 10
+    again = run_pipeline(path, out, RunConfig(recon="vh", preview=False))
+    assert again["stages"]["mesh"]["seconds"] == st["mesh"]["seconds"]  # nothing redone
+
+
+def test_true_intrinsics_are_used(video, tmp_path):
+    path, seq = video
+    K = seq.intrinsics()
+    out = tmp_path / "out"
+    r = runner.invoke(app, ["run", str(path), "--out", str(out), "--recon", "vh", "--no-preview",
+                            "--fx", str(K.fx), "--fy", str(K.fy), "--cx", str(K.cx), "--cy", str(K.cy)])
+    assert r.exit_code == 0, r.output
+    rec = json.loads((out / "run.json").read_text())
+    assert rec["stages"]["intrinsics"]["source"] == "given"
+    assert rec["stages"]["intrinsics"]["fx"] == pytest.approx(K.fx)
+    f = _fscore(out, seq)
+    print(f"showme run, true intrinsics: F@5mm {f:.1f}%")
+    assert f > 10
+
+
+def test_unreadable_video(tmp_path):
+    bad = tmp_path / "broken.mp4"
+    bad.write_bytes(b"\x00\x01not a video" * 100)
+    r = runner.invoke(app, ["run", str(bad), "--out", str(tmp_path / "out")])
+    assert r.exit_code == 2 and "cannot open the video" in r.output and "broken.mp4" in r.output
+
+
+def test_video_without_a_hand(tmp_path):
+    from skimage import data as skdata
+
+    bg = skdata.astronaut()[:270, :480]
+    frames = []
+    for k in range(20):  # a red disc moving over a photograph: motion, but no hand
+        f = bg.copy()
+        yy, xx = np.mgrid[:270, :480]
+        f[(yy - 135) ** 2 + (xx - 100 - 12 * k) ** 2 < 40 ** 2] = (220, 30, 30)
+        frames.append(f)
+    out = tmp_path / "out"
+    r = runner.invoke(app, ["run", str(_write_video(tmp_path / "nohand.mp4", frames)), "--out", str(out)])
+    assert r.exit_code == EXIT_NO_HAND and "no hand found" in r.output
+    assert len(list((out / "sequence" / "rgb").glob("*.png"))) == 20  # the import is kept
+    assert json.loads((out / "run.json").read_text())["stages"]["masks"]["status"] == "failed"
+
+
+def test_mostly_static_video(video, tmp_path):
+    _, seq = video
+    still = seq.rgb(seq.frame_ids[10])
+    out = tmp_path / "out"
+    r = runner.invoke(app, ["run", str(_write_video(tmp_path / "still.mp4", [still] * 20)), "--out", str(out),
+                            "--recon", "vh"])
+    assert r.exit_code == EXIT_STATIC and "hardly change" in r.output
+    assert (out / "sequence" / "import.json").is_file()
