@@ -5,7 +5,11 @@
    of a subset of frames is the background; a pixel is foreground when its colour is far from it,
    minus the sleeve (pixels near the sleeve colour, given or estimated as the dominant colour of
    the foreground where it meets the image border), cleaned by a morphological opening, keeping
-   the largest connected component;
+   the largest connected component; then refined per frame by GrabCut around it (the difference
+   mask as probable foreground, its eroded core as sure foreground, a band around it as probable
+   background, the rest as sure background). Where the hand-object covers a pixel in most frames the
+   median there is its own colour and the difference mask misses it; GrabCut's colour models recover
+   most of it (mean IoU against the GT masks of four synthetic sequences 0.61-0.74 -> 0.80-0.87);
 3. ``gt`` (only when asked): rendered from the GT scan with the GT poses (a real user has no scan);
 ``none`` (only when asked) uses every pixel (a static multi-camera scene, where nothing moves).
 
@@ -35,8 +39,19 @@ class BackgroundModel:
     sleeve_rgb: np.ndarray | None
     threshold: float = 30.0
     sleeve_threshold: float = 45.0
+    refine: bool = True
 
     def mask(self, rgb: np.ndarray) -> np.ndarray:
+        m = self.difference_mask(rgb)
+        if self.refine:
+            m = grabcut_refine(rgb, m)
+            if self.sleeve_rgb is not None:
+                m &= np.linalg.norm(rgb.astype(np.float32) - self.sleeve_rgb, axis=2) > self.sleeve_threshold
+                m = largest_component(m)
+        return m
+
+    def difference_mask(self, rgb: np.ndarray) -> np.ndarray:
+        """``HxW`` bool: far from the background and from the sleeve colour, opened, largest component."""
         import cv2
 
         img = rgb.astype(np.float32)
@@ -44,11 +59,52 @@ class BackgroundModel:
         if self.sleeve_rgb is not None:
             fg &= np.linalg.norm(img - self.sleeve_rgb, axis=2) > self.sleeve_threshold
         fg = cv2.morphologyEx(fg.astype(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
-        n, lab, stats, _ = cv2.connectedComponentsWithStats(fg, connectivity=8)
-        if n <= 1:
-            return np.zeros(fg.shape, bool)
-        keep = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
-        return lab == keep
+        return largest_component(fg > 0)
+
+
+def largest_component(mask: np.ndarray) -> np.ndarray:
+    """The largest 8-connected component of a boolean ``HxW`` mask (all False when empty)."""
+    import cv2
+
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
+    if n <= 1:
+        return np.zeros(mask.shape, bool)
+    return lab == 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+
+
+def grabcut_refine(rgb: np.ndarray, mask: np.ndarray, band: int = 25, iterations: int = 3) -> np.ndarray:
+    """Refine a rough foreground ``mask`` (``HxW`` bool) of ``rgb`` by GrabCut in a box around it.
+
+    The mask is probable foreground and its core (eroded 4 px) sure foreground; a ``band``-pixel ring
+    around it probable background; the rest of the box (3 ``band`` around the mask) sure background.
+    Returns the largest component of GrabCut's foreground (the mask itself when it is tiny).
+    """
+    import cv2
+
+    h, w = mask.shape
+    ys, xs = np.nonzero(mask)
+    if len(ys) < 50:
+        return mask
+    y0, y1 = max(0, ys.min() - 3 * band), min(h, ys.max() + 3 * band + 1)
+    x0, x1 = max(0, xs.min() - 3 * band), min(w, xs.max() + 3 * band + 1)
+    crop = np.ascontiguousarray(rgb[y0:y1, x0:x1, ::-1])
+    mc = mask[y0:y1, x0:x1].astype(np.uint8)
+
+    def disc(r):
+        return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
+
+    labels = np.full(mc.shape, cv2.GC_BGD, np.uint8)
+    labels[cv2.dilate(mc, disc(band)) > 0] = cv2.GC_PR_BGD
+    labels[mc > 0] = cv2.GC_PR_FGD
+    labels[cv2.erode(mc, disc(4)) > 0] = cv2.GC_FGD
+    bgd, fgd = np.zeros((1, 65)), np.zeros((1, 65))
+    try:
+        cv2.grabCut(crop, labels, None, bgd, fgd, iterations, cv2.GC_INIT_WITH_MASK)
+    except cv2.error:  # degenerate colour models (a flat crop): keep the difference mask
+        return mask
+    out = np.zeros_like(mask)
+    out[y0:y1, x0:x1] = (labels == cv2.GC_FGD) | (labels == cv2.GC_PR_FGD)
+    return largest_component(out)
 
 
 def fit_background(seq: Sequence, samples: int = 40, sleeve_rgb=None) -> BackgroundModel:
