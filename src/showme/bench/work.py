@@ -127,19 +127,19 @@ def _recon_cell(p: dict) -> tuple[dict, dict]:
     # the mesh is in the units of its poses: metres, or SfM's arbitrary units that the alignment scales
     cfg = ReconEvalConfig(samples=s["eval_samples"], seed=s["eval_seed"], align=s["align"],
                           pred_units="m" if poses.metric_scale else "none")
-    transform = None
-    if s["align"] != "none":
-        transform = np.asarray(evaluate_rigid(poses.poses, gt, metric_scale=poses.metric_scale)["alignment"]["matrix"])
+    refined = refined_poses_path(out)
+    # the input poses against GT: their alignment places the mesh, and they are the "before" of a refinement
+    before = (evaluate_rigid(poses.poses, gt, metric_scale=poses.metric_scale)
+              if s["align"] != "none" or refined.is_file() else None)
+    transform = None if s["align"] == "none" else np.asarray(before["alignment"]["matrix"])
     metrics = evaluate_reconstruction(out, seq.ho_mesh(), cfg, transform=transform)
     metrics["recon_seconds"] = record.get("seconds")
     metrics["views"] = record.get("views")
     metrics["mask_source"] = record.get("mask_source")
     metrics["interrupted"] = record.get("interrupted")
     outputs = {"mesh": str(out), "settings": str(settings_path(out)), "poses": p["poses_output"]}
-    refined = refined_poses_path(out)
     if refined.is_file():
         rp = read_poses(refined, expected_sequence=seq.seq_id)
-        before = evaluate_rigid(poses.poses, gt, metric_scale=poses.metric_scale)
         after = evaluate_rigid(rp.poses, gt, metric_scale=rp.metric_scale)
         metrics["pose_refinement"] = {"rot_err_deg_before": before["rot_err_deg"],
                                       "rot_err_deg_after": after["rot_err_deg"],

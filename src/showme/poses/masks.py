@@ -42,22 +42,25 @@ class BackgroundModel:
     refine: bool = True
 
     def mask(self, rgb: np.ndarray) -> np.ndarray:
-        m = self.difference_mask(rgb)
+        img = rgb.astype(np.float32)
+        not_sleeve = None
+        if self.sleeve_rgb is not None:
+            not_sleeve = np.linalg.norm(img - self.sleeve_rgb, axis=2) > self.sleeve_threshold
+        m = self.difference_mask(img, not_sleeve)
         if self.refine:
             m = grabcut_refine(rgb, m)
-            if self.sleeve_rgb is not None:
-                m &= np.linalg.norm(rgb.astype(np.float32) - self.sleeve_rgb, axis=2) > self.sleeve_threshold
-                m = largest_component(m)
+            if not_sleeve is not None:
+                m = largest_component(m & not_sleeve)
         return m
 
-    def difference_mask(self, rgb: np.ndarray) -> np.ndarray:
-        """``HxW`` bool: far from the background and from the sleeve colour, opened, largest component."""
+    def difference_mask(self, img: np.ndarray, not_sleeve: np.ndarray | None = None) -> np.ndarray:
+        """``HxW`` bool: far from the background (and, given ``not_sleeve``, from the sleeve colour), opened,
+        largest component; ``img`` ``HxWx3`` float32."""
         import cv2
 
-        img = rgb.astype(np.float32)
         fg = np.linalg.norm(img - self.background, axis=2) > self.threshold
-        if self.sleeve_rgb is not None:
-            fg &= np.linalg.norm(img - self.sleeve_rgb, axis=2) > self.sleeve_threshold
+        if not_sleeve is not None:
+            fg &= not_sleeve
         fg = cv2.morphologyEx(fg.astype(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
         return largest_component(fg > 0)
 
