@@ -9,7 +9,8 @@
    mask as probable foreground, its eroded core as sure foreground, a band around it as probable
    background, the rest as sure background). Where the hand-object covers a pixel in most frames the
    median there is its own colour and the difference mask misses it; GrabCut's colour models recover
-   most of it (mean IoU against the GT masks of four synthetic sequences 0.61-0.74 -> 0.80-0.87);
+   most of it (mean IoU against the GT masks of four bench sequences 0.61-0.74 -> 0.78-0.90,
+   ``benchmarks/bench_masks.py``);
 3. ``gt`` (only when asked): rendered from the GT scan with the GT poses (a real user has no scan);
 ``none`` (only when asked) uses every pixel (a static multi-camera scene, where nothing moves).
 
