@@ -90,7 +90,6 @@ def _poses_cell(p: dict) -> tuple[dict, dict]:
     pf, path = estimate_poses(seq, p["poses_method"], out=out, conf=p["settings"]["conf"])
     gt = seq.gt_poses()
     metrics = evaluate_rigid(pf.poses, gt, metric_scale=pf.metric_scale, max_pairs=p["settings"]["max_pairs"])
-    per_frame = metrics.pop("per_frame")
     metrics["seconds"] = pf.info.get("seconds")
     metrics["method_info"] = {k: v for k, v in pf.info.items() if isinstance(v, (int, float, str, bool))}
     outputs = {"poses": str(path)}
@@ -102,7 +101,6 @@ def _poses_cell(p: dict) -> tuple[dict, dict]:
             h = evaluate_hand(read_joints(joints, expected_sequence=seq.seq_id).joints, gt_joints)
             h.pop("per_frame_mpjpe_mm", None)
             metrics["hand"] = h
-    metrics["per_frame"] = per_frame
     return metrics, outputs
 
 

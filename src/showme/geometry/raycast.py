@@ -20,6 +20,24 @@ def pixel_rays(intr: Intrinsics, stride: int = 1) -> tuple[np.ndarray, np.ndarra
     return d / np.linalg.norm(d, axis=1, keepdims=True), uv
 
 
+def cast_pixels(mesh, intr: Intrinsics, cam_from_obj: np.ndarray):
+    """The first hit of each pixel's ray on ``mesh`` (object frame) seen by one camera.
+
+    Returns ``pixel`` (indices into the row-major ``H*W`` pixels that hit), ``tri`` (the face hit),
+    ``points`` (``Kx3`` hit points, object frame), the camera centre (``3``, object frame) and every
+    pixel's unit ray direction in the object frame (``(H*W)x3``).
+    """
+    dirs_cam, _ = pixel_rays(intr)
+    T = np.linalg.inv(np.asarray(cam_from_obj, dtype=np.float64))  # obj_from_cam
+    origin = T[:3, 3]
+    dirs = dirs_cam @ T[:3, :3].T
+    if len(mesh.faces) == 0:
+        return np.zeros(0, int), np.zeros(0, int), np.zeros((0, 3)), origin, dirs
+    tri, pixel, points = mesh.ray.intersects_id(np.broadcast_to(origin, dirs.shape).copy(), dirs,
+                                                multiple_hits=False, return_locations=True)
+    return pixel, tri, points, origin, dirs
+
+
 def render_depth_labels(
     meshes: list[tuple["object", int]],
     intr: Intrinsics,
@@ -37,22 +55,18 @@ def render_depth_labels(
     """
     import trimesh
 
-    dirs_cam, uv = pixel_rays(intr)
-    T = np.linalg.inv(np.asarray(cam_from_obj, dtype=np.float64))  # obj_from_cam
-    origin = T[:3, 3]
-    dirs = dirs_cam @ T[:3, :3].T
     parts, labels = [], []
     for mesh, label in meshes:
         parts.append(mesh)
         labels.append(np.full(len(mesh.faces), label, dtype=np.uint8))
     scene = trimesh.util.concatenate(parts)
     face_label = np.concatenate(labels)
-    origins = np.broadcast_to(origin, dirs.shape).copy()
-    locs, ray_idx, tri_idx = scene.ray.intersects_location(origins, dirs, multiple_hits=False)
+    ray_idx, tri_idx, locs, _, _ = cast_pixels(scene, intr, cam_from_obj)
+    T = np.asarray(cam_from_obj, dtype=np.float64)
     depth = np.zeros(intr.height * intr.width, dtype=np.float64)
     lab = np.zeros(intr.height * intr.width, dtype=np.uint8)
     if len(ray_idx):
-        z = (locs - origin) @ T[:3, :3][:, 2]
+        z = locs @ T[2, :3] + T[2, 3]  # depth along the optical axis
         depth[ray_idx] = z
         lab[ray_idx] = face_label[tri_idx]
     return depth.reshape(intr.height, intr.width).astype(np.float32), lab.reshape(intr.height, intr.width)

@@ -17,22 +17,15 @@ def shaded_overlay(rgb: np.ndarray, mesh, intr, cam_from_obj: np.ndarray, alpha:
                    colour=(80, 200, 255)) -> tuple[np.ndarray, np.ndarray]:
     """``rgb`` (``HxWx3`` uint8, the size of ``intr``) with ``mesh`` (object frame, metres) shaded over it,
     and the ``HxW`` boolean image of the pixels the mesh covers."""
-    from showme.geometry.raycast import pixel_rays
+    from showme.geometry.raycast import cast_pixels
 
-    dirs_cam, _ = pixel_rays(intr)
-    T = np.linalg.inv(np.asarray(cam_from_obj, dtype=np.float64))
-    origin = T[:3, 3]
-    dirs = dirs_cam @ T[:3, :3].T
+    ray, tri, _, _, dirs = cast_pixels(mesh, intr, cam_from_obj)
     out = rgb.astype(np.float32).reshape(-1, 3).copy()
     covered = np.zeros(len(out), bool)
-    if len(mesh.faces):
-        tri, ray = mesh.ray.intersects_id(np.broadcast_to(origin, dirs.shape).copy(), dirs, multiple_hits=False)
-        if len(ray):
-            n = mesh.face_normals[tri]
-            shade = np.clip(np.abs(np.sum(n * dirs[ray], axis=1)), 0.15, 1.0)[:, None]
-            col = shade * np.asarray(colour, np.float32)[None]
-            out[ray] = (1 - alpha) * out[ray] + alpha * col
-            covered[ray] = True
+    if len(ray):
+        shade = np.clip(np.abs(np.sum(mesh.face_normals[tri] * dirs[ray], axis=1)), 0.15, 1.0)[:, None]
+        out[ray] = (1 - alpha) * out[ray] + alpha * shade * np.asarray(colour, np.float32)[None]
+        covered[ray] = True
     return np.clip(out, 0, 255).astype(np.uint8).reshape(rgb.shape), covered.reshape(rgb.shape[:2])
 
 

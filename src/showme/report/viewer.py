@@ -126,7 +126,6 @@ def build_scene(server, run_dir: str | Path, seq_id: str) -> ViewerScene:
         j = c["outputs"].get("joints")
         if c["kind"] == "poses" and j and Path(j).is_file() and not detected:
             detected = read_joints(j).joints
-    current = {"image": None}
 
     def show_frame(index: int) -> None:
         f = frames[int(index)]
@@ -143,7 +142,7 @@ def build_scene(server, run_dir: str | Path, seq_id: str) -> ViewerScene:
         rgb = seq.rgb(f)
         obj_from_cam = T_inv
         small = rgb[::4, ::4]
-        current["image"] = server.scene.add_camera_frustum(
+        server.scene.add_camera_frustum(
             "/current/frame", fov=float(fov), aspect=float(aspect), scale=0.08, image=small,
             wxyz=rotation_to_wxyz(obj_from_cam[:3, :3]), position=obj_from_cam[:3, 3], color=(255, 200, 0))
         m = seq.mask(f)

@@ -78,14 +78,10 @@ def turntable(mesh, colours: np.ndarray | None, count: int = 8, size: int = 240,
 
 
 def _shade(mesh, colours, intr: Intrinsics, cam_from_obj: np.ndarray) -> np.ndarray:
-    from showme.geometry.raycast import pixel_rays
+    from showme.geometry.raycast import cast_pixels
 
-    dirs_cam, _ = pixel_rays(intr)
-    Tinv = np.linalg.inv(cam_from_obj)
-    dirs = dirs_cam @ Tinv[:3, :3].T
-    origins = np.broadcast_to(Tinv[:3, 3], dirs.shape).copy()
+    ray, tri, _, _, dirs = cast_pixels(mesh, intr, cam_from_obj)
     img = np.full((intr.height * intr.width, 3), 255.0)
-    tri, ray, loc = mesh.ray.intersects_id(origins, dirs, multiple_hits=False, return_locations=True)
     if len(ray):
         shade = np.clip(np.abs(np.sum(mesh.face_normals[tri] * dirs[ray], axis=1)), 0.25, 1.0)
         if colours is None:
