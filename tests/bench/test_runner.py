@@ -85,7 +85,7 @@ def _bench_cmd(data: Path, out: Path, *extra: str) -> list[str]:
             "--workers", "1", *extra]
 
 
-def test_sigkill_resumes_to_the_same_database(local_run, bench_data, tmp_path):
+def test_sigkill_resumes_to_the_same_database(bench_data, tmp_path):
     out = tmp_path / "run"
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     proc = subprocess.Popen(_bench_cmd(bench_data, out),
@@ -111,7 +111,10 @@ def test_sigkill_resumes_to_the_same_database(local_run, bench_data, tmp_path):
     res = subprocess.run(_bench_cmd(bench_data, out), env=env, capture_output=True, text=True, timeout=600)
     assert res.returncode == 0, res.stderr[-2000:]
     assert "reused" in res.stdout
-    ref_out, _ = local_run
+    # the reference: the same command, uninterrupted (same workers and threads, so the same floating point)
+    ref_out = tmp_path / "ref"
+    ref = subprocess.run(_bench_cmd(bench_data, ref_out), env=env, capture_output=True, text=True, timeout=600)
+    assert ref.returncode == 0, ref.stderr[-2000:]
     assert comparable(ResultsStore(out).cells()) == comparable(ResultsStore(ref_out).cells())
 
 
