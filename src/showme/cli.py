@@ -312,7 +312,7 @@ def poses(sequence: Path = typer.Argument(..., help="A sequence folder."),
           method: str = typer.Option(..., help="gt | hand | hand-median | hand-fixed | hand-smooth"),
           out: Optional[Path] = typer.Option(None, help="Poses file to write (default: "
                                              "estimates/<seq_id>/poses_<method>.json)."),
-          masks: str = typer.Option("auto", help="Hand-object masks: auto | sequence | background | gt."),
+          masks: str = typer.Option("auto", help="Hand-object masks: auto | sequence | depth | background | gt."),
           hand: str = typer.Option("auto", help="Which hand holds the object: auto | right | left."),
           sleeve_color: Optional[str] = typer.Option(None, help="Sleeve colour R,G,B (default: estimated)."),
           force: bool = typer.Option(False, help="Recompute even if the poses file exists with the same settings."),
@@ -357,7 +357,7 @@ def reconstruct(sequence: Path = typer.Argument(..., help="A sequence folder."),
                 method: str = typer.Option("vh", help="vh | fdr | sdf"),
                 out: Optional[Path] = typer.Option(None, help="Mesh to write, .ply/.obj/.glb (default: "
                                                    "estimates/<seq_id>/recon_<method>_<poses method>.ply)."),
-                masks: str = typer.Option("auto", help="Hand-object masks: auto | sequence | background | gt."),
+                masks: str = typer.Option("auto", help="Hand-object masks: auto | sequence | depth | background | gt."),
                 max_views: Optional[int] = typer.Option(None, help="Use at most this many posed frames, evenly spread."),
                 setting: list[str] = typer.Option([], "--set", help="Method setting key=value (repeatable), "
                                                   "e.g. --set resolution=192 --set alpha=0."),
@@ -502,6 +502,63 @@ def run_cmd(input_path: Path = typer.Argument(..., metavar="INPUT", help="A vide
     cfg = RunConfig(poses=poses, recon=recon, preview=preview, intrinsics=intr, sleeve_rgb=_parse_rgb(sleeve_color),
                     step=frames, max_size=max_size, max_frames=max_frames, recon_conf=_parse_settings(setting))
     run_pipeline(input_path, out, cfg)
+
+
+@app.command("annotate")
+@_friendly
+def annotate_cmd(first: str = typer.Argument(..., metavar="[STEP] SEQUENCE_DIR",
+                                             help="segment | track | refine | register-hand to run one step, "
+                                                  "then the sequence folder; or only the folder for all four."),
+                 second: Optional[Path] = typer.Argument(None, metavar="", show_default=False),
+                 scan: Optional[Path] = typer.Option(None, help="The 3D scan of the grasp (default: the "
+                                                     "sequence's gt_mesh/ho/homesh.obj)."),
+                 init: Optional[Path] = typer.Option(None, help="First frame's pose: an f_trans.txt or a poses "
+                                                     "file (default: global registration, FPFH + RANSAC)."),
+                 out: Optional[Path] = typer.Option(None, help="Annotation folder (default: the sequence itself)."),
+                 depth_root: Optional[Path] = typer.Option(None, help="Root of the SHOWMe_depth tree."),
+                 sleeve_color: Optional[str] = typer.Option(None, help="Sleeve colour R,G,B (default: estimated)."),
+                 near: Optional[float] = typer.Option(None, help="Near end of the depth band, metres (default: auto)."),
+                 far: Optional[float] = typer.Option(None, help="Far end of the depth band, metres (default: auto)."),
+                 save_points: bool = typer.Option(False, help="Also write each frame's hand-object point cloud."),
+                 keypoints: Optional[Path] = typer.Option(None, help="21 hand keypoints (JSON, metres, scan frame) "
+                                                          "to start the hand fit (default: detected)."),
+                 object_mesh: Optional[Path] = typer.Option(None, help="Object mesh in the scan frame (default: "
+                                                            "gt_mesh/obj_mesh with registration.json)."),
+                 hand_model: str = typer.Option("anny", help="anny | mano."),
+                 mano: Optional[Path] = typer.Option(None, help="Your MANO_RIGHT.pkl (for --hand-model mano)."),
+                 refine_iterations: int = typer.Option(250, help="Adam steps of the pose refinement."),
+                 refine_grid: bool = typer.Option(True, help="Grid search over the refinement's λ_smooth, λ_wd "
+                                                  "(off: the first pair only)."),
+                 overwrite: bool = typer.Option(False, help="Replace the release's own icp_res/ and hand mesh."),
+                 as_json: bool = typer.Option(False, "--json", help="Print one JSON object.")):
+    """Annotate an RGB-D capture as SHOWMe did: segment, ICP tracking, pose refinement, hand registration."""
+    from showme.annotate.pipeline import STEPS, AnnotateConfig, annotate
+
+    if first in STEPS:
+        if second is None:
+            raise ShowmeError(f"`showme annotate {first}` needs the sequence folder", None,
+                              f"run showme annotate {first} SEQUENCE_DIR")
+        steps, sequence = [first], Path(second)
+    else:
+        if second is not None:
+            raise ShowmeError(f"unknown step '{first}'", None, f"use one of {', '.join(STEPS)}, or give only the folder")
+        steps, sequence = list(STEPS), Path(first)
+    cfg = AnnotateConfig(scan=str(scan) if scan else None, init=str(init) if init else None,
+                         keypoints=str(keypoints) if keypoints else None,
+                         object_mesh=str(object_mesh) if object_mesh else None, overwrite=overwrite)
+    cfg.segment.sleeve_rgb = _parse_rgb(sleeve_color)
+    cfg.segment.near_m, cfg.segment.far_m, cfg.segment.save_points = near, far, save_points
+    cfg.hand.hand_model, cfg.hand.mano_path = hand_model, str(mano) if mano else None
+    cfg.refine.iterations = refine_iterations
+    if not refine_grid:
+        cfg.refine.grid = cfg.refine.grid[:1]
+    results = annotate(sequence, cfg, steps, out=out, depth_root=depth_root)
+    if as_json:
+        _print_json(results)
+        return
+    for step, summary in results.items():
+        short = {k: v for k, v in summary.items() if k not in ("grid", "skipped", "empty")}
+        typer.echo(f"{step}: " + ", ".join(f"{k}={v}" for k, v in short.items()))
 
 
 @app.command("render-masks")

@@ -14,8 +14,9 @@
 3. ``gt`` (only when asked): rendered from the GT scan with the GT poses (a real user has no scan);
 ``none`` (only when asked) uses every pixel (a static multi-camera scene, where nothing moves).
 
-Depth-based segmentation (the annotation pipeline) is not built yet; sequences with depth and no
-masks use the background model.
+Between 1 and 2, ``depth``: the annotation pipeline's segmentation (:mod:`showme.annotate.segment`),
+read from the sequence's ``seg/`` folder when ``showme annotate segment`` wrote one, else computed per
+frame from the depth (the release's ``SHOWMe_depth`` tree included).
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ from showme.data.sequence import Sequence
 from showme.errors import ShowmeError
 from showme.log import logger
 
-MASK_SOURCES = ("auto", "sequence", "background", "gt", "none")
+MASK_SOURCES = ("auto", "sequence", "depth", "background", "gt", "none")
 
 
 @dataclass
@@ -152,12 +153,26 @@ class MaskSource:
             raise ShowmeError(f"unknown mask source '{source}'", None, f"use one of {', '.join(MASK_SOURCES)}")
         self.seq = seq
         if source == "auto":
-            source = "sequence" if seq.has_masks else "background"
+            source = "sequence" if seq.has_masks else "depth" if (seq.has_depth or (seq.path / "seg").is_dir()) \
+                else "background"
+        if source == "depth" and not (seq.has_depth or (seq.path / "seg").is_dir()):
+            raise ShowmeError("the sequence has no depth and no seg/ folder", seq.path,
+                              "give the depth (or --depth-root), or use --masks background")
         if source == "sequence" and not seq.has_masks:
             raise ShowmeError("the sequence has no masks/ folder", seq.path, "use --masks background or gt")
         self.source = source
         self._bg = fit_background(seq, sleeve_rgb=sleeve_rgb) if source == "background" else None
         self._gt = None
+        self._depth = None
+        if source == "depth":
+            from showme.annotate.segment import SegmentConfig, SleeveModel, estimate_sleeve_from_depth
+
+            cfg = SegmentConfig()
+            sleeve = None
+            if not (seq.path / "seg").is_dir():
+                sleeve = SleeveModel.from_rgb(sleeve_rgb) if sleeve_rgb is not None else \
+                    estimate_sleeve_from_depth(seq, seq.frame_ids, cfg)
+            self._depth = (cfg, sleeve)
         if source == "gt":
             self._gt = (seq.ho_mesh().mesh, seq.obj_mesh().mesh if seq.has_mesh("obj") else None)
         logger.info("%s: hand-object masks from %s", seq.seq_id, source)
@@ -169,6 +184,16 @@ class MaskSource:
             return None if m is None else np.isin(m, (LABEL_HAND, LABEL_OBJECT))
         if self.source == "background":
             return self._bg.mask(self.seq.rgb(fid))
+        if self.source == "depth":
+            from showme.annotate.segment import SEG_HAND_OBJECT, read_segmentation, segment_frame
+
+            if (self.seq.path / "seg").is_dir():
+                return read_segmentation(self.seq.path, fid)
+            depth = self.seq.depth(fid)
+            if depth is None:
+                return None
+            labels, _, _ = segment_frame(self.seq.rgb(fid), depth, *self._depth)
+            return labels == SEG_HAND_OBJECT
         if self.source == "none":
             return None
         from showme.data.masks import render_frame_labels
