@@ -84,15 +84,15 @@ class AnnotationRoot:
         """``annotation/<step>.json`` and the release's ``icp_res/`` from ``cam_from_obj`` per frame."""
         pf = PosesFile(self.seq.seq_id, f"annotate-{step}", poses, True, info)
         write_poses(self.dir / f"{step}.json", pf)
+        from showme.data.writer import SequenceWriter
+
         self.claim(L.POSES_DIR)
+        writer = SequenceWriter(self.path)
         for fid, P in poses.items():
-            d = self.path / L.POSES_DIR / fid
-            if P is None:
-                if (d / L.POSE_FILE).is_file():
-                    (d / L.POSE_FILE).unlink()
-                continue
-            d.mkdir(parents=True, exist_ok=True)
-            np.savetxt(d / L.POSE_FILE, invert(P), fmt="%.12f")
+            if P is not None:
+                writer.write_pose(fid, P)
+            elif L.pose_path(self.path, fid).is_file():  # an earlier step's pose of a frame now skipped
+                L.pose_path(self.path, fid).unlink()
         return self.dir / f"{step}.json"
 
     def latest_poses(self) -> dict:
