@@ -9,8 +9,7 @@
    fixed barycentric coordinates on its faces (so that they move with the vertices); each objective
    evaluation pairs every scan point with its nearest hand point (KD-tree) and nearest object point.
    A reverse term (each hand point to its nearest scan point, weight ``reverse_weight``) is added: the
-   one-sided objective alone stalls in local minima (on a synthetic grasp: 1.26 mm² against 0.24 mm²
-   at the true hand).
+   one-sided objective alone stalls in local minima well above its value at the true hand.
 
 The result is the fitted hand mesh in the scan frame (the release's ``gt_mesh/mano_mesh/mano.obj``)
 and its parameters.
