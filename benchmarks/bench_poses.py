@@ -6,7 +6,14 @@ the hand methods) and rigid transforms (rotation error, translation error, detec
 relative pose quality at the three thresholds (mean and std over sequences), then the @(5cm & 10deg)
 quality split by object size and texture class, and the mean runtime per sequence.
 
-Run: .venv/bin/python benchmarks/bench_poses.py [DATA] [--out OUT] [--methods a,b,...]
+Rows ``hybrid-rgb`` (``--set depth=off``: SfM + hand only, the paper's RGB setting),
+``hybrid-noba`` (no joint refinement) and ``hybrid-depthmasks`` (masks from the depth segmentation
+instead of the sequence's own; run it with its own ``--out``, since its SfM and hand runs differ) are
+the hybrid with other settings; so are ``hybrid-photometric`` (grey levels in the odometry),
+``hybrid-fullba`` (SfM's points and the hand keypoints in the pose graph) and ``hybrid-rgb-ba`` (the
+RGB-only route with its adjustment), the choices behind the defaults.
+
+Run: .venv/bin/python benchmarks/bench_poses.py [DATA] [--out OUT] [--methods a,b,...] [--sequences ID,...]
 """
 
 from __future__ import annotations
@@ -17,7 +24,16 @@ from pathlib import Path
 
 import numpy as np
 
-METHODS = "sfm,hand,hand-median,hand-fixed,hand-smooth,hybrid"
+METHODS = "sfm,hand,hand-median,hand-fixed,hand-smooth,hybrid,hybrid-rgb"
+#: rows that are a registered method with other settings: name -> (method, settings)
+VARIANTS = {"hybrid-rgb": ("hybrid", {"depth": "off"}),  # the RGB-only route (SfM + hand), as in the paper
+            "hybrid-noba": ("hybrid", {"joint_ba": False}),  # the odometry backbone without the pose graph
+            # masks from the depth segmentation (what the real release, which ships no masks, gets)
+            "hybrid-depthmasks": ("hybrid", {"masks": "depth"}),
+            # the choices behind the hybrid's defaults
+            "hybrid-photometric": ("hybrid", {"odometry": {"photometric": True}}),  # grey levels in the odometry
+            "hybrid-fullba": ("hybrid", {"ba_sources": ["sfm", "hand", "odometry"]}),  # SfM + hand in the graph
+            "hybrid-rgb-ba": ("hybrid", {"depth": "off", "ba_sources": ["sfm", "hand"]})}  # RGB route adjusted
 
 
 def main() -> None:
@@ -25,6 +41,7 @@ def main() -> None:
     ap.add_argument("data", nargs="?", default="bench_data/synth_bench")
     ap.add_argument("--out", default="bench_data/poses")
     ap.add_argument("--methods", default=METHODS)
+    ap.add_argument("--sequences", default="all", help="all, or sequence ids separated by commas")
     args = ap.parse_args()
 
     from showme.data import open_dataset
@@ -41,11 +58,15 @@ def main() -> None:
         generate_dataset(data, preset("bench"))
     methods = args.methods.split(",")
     rows: dict[str, list[dict]] = defaultdict(list)
-    for seq in open_dataset(data):
+    seqs = open_dataset(data)
+    if args.sequences != "all":
+        seqs = [s for s in seqs if s.seq_id in set(args.sequences.split(","))]
+    for seq in seqs:
         gt = seq.gt_poses()
         for m in methods:
             out = Path(args.out) / seq.seq_id / f"poses_{m}.json"
-            pf, path = estimate_poses(seq, m, out)
+            method, conf = VARIANTS.get(m, (m, None))
+            pf, path = estimate_poses(seq, method, out, conf)
             r = evaluate_rigid(pf.poses, gt, metric_scale=pf.metric_scale)
             row = {"seq": seq.seq_id, "size": seq.meta.get("size_class"), "texture": seq.meta.get("texture_class"),
                    "rot": r["rot_err_deg"], "trans": r["trans_err_m"], "det": r["detection_rate"],
@@ -55,15 +76,16 @@ def main() -> None:
                 h = evaluate_hand(read_joints(jpath).joints, seq.gt_joints())
                 row.update(mpjpe=h["mpjpe_mm"], pa=h["pa_mpjpe_mm"], pck=h["pck_30mm"])
             rows[m].append(row)
-            print(f"{seq.seq_id} {seq.meta.get('object', '?'):22s} {m:12s} det {row['det']:5.1f}%  "
-                  f"@5cm&10deg {row['5cm_10deg']:5.1f}%  ({row['seconds']} s)", flush=True)
+            print(f"{seq.seq_id} {seq.meta.get('object', '?'):22s} {m:18s} det {row['det']:5.1f}%  "
+                  f"@2cm&4deg {row['2cm_4deg']:5.1f}%  @5cm&10deg {row['5cm_10deg']:5.1f}%  ({row['seconds']} s)",
+                  flush=True)
 
     def mean(vals):
         vals = [v for v in vals if v is not None]
         return float(np.mean(vals)) if vals else float("nan")
 
     print("\nTable 2 (SHOWMe layout) on", data)
-    print(f"{'method':12s} {'MPJPE mm':>9s} {'PA-MPJPE':>9s} {'PCK@30':>7s} | {'rot deg':>8s} {'trans m':>8s} "
+    print(f"{'method':18s} {'MPJPE mm':>9s} {'PA-MPJPE':>9s} {'PCK@30':>7s} | {'rot deg':>8s} {'trans m':>8s} "
           f"{'det %':>6s} | {'@2cm4deg':>13s} {'@5cm10deg':>13s} {'@10cm20deg':>13s} | {'s/seq':>6s}")
     for m in methods:
         R = rows[m]
@@ -72,15 +94,15 @@ def main() -> None:
             (f" {hand[2]:>7.1f}" if np.isfinite(hand[2]) else f" {'-':>7s}")
         rpq = " ".join(f"{mean(r[k] for r in R):6.1f}±{np.std([r[k] for r in R]):5.1f}"
                        for k in ("2cm_4deg", "5cm_10deg", "10cm_20deg"))
-        print(f"{m:12s} {hand_s} | {mean(r['rot'] for r in R):8.2f} {mean(r['trans'] for r in R):8.4f} "
+        print(f"{m:18s} {hand_s} | {mean(r['rot'] for r in R):8.2f} {mean(r['trans'] for r in R):8.4f} "
               f"{mean(r['det'] for r in R):6.1f} | {rpq} | {mean(r['seconds'] for r in R):6.1f}")
     print("\nRelative pose quality @(5cm & 10deg), mean over sequences, by split")
     splits = [("size", "small"), ("size", "large"), ("texture", "textured"), ("texture", "less-textured")]
-    print(f"{'method':12s} {'all':>6s} " + " ".join(f"{v:>14s}" for _, v in splits))
+    print(f"{'method':18s} {'all':>6s} " + " ".join(f"{v:>14s}" for _, v in splits))
     for m in methods:
         R = rows[m]
         vals = [mean(r["5cm_10deg"] for r in R)] + [mean(r["5cm_10deg"] for r in R if r[k] == v) for k, v in splits]
-        print(f"{m:12s} {vals[0]:6.1f} " + " ".join(f"{v:14.1f}" for v in vals[1:]))
+        print(f"{m:18s} {vals[0]:6.1f} " + " ".join(f"{v:14.1f}" for v in vals[1:]))
 
 
 if __name__ == "__main__":

@@ -309,19 +309,21 @@ def _parse_rgb(text: str | None):
 @app.command()
 @_friendly
 def poses(sequence: Path = typer.Argument(..., help="A sequence folder."),
-          method: str = typer.Option(..., help="gt | hand | hand-median | hand-fixed | hand-smooth"),
+          method: str = typer.Option(..., help="gt | sfm | hand | hand-median | hand-fixed | hand-smooth | hybrid"),
           out: Optional[Path] = typer.Option(None, help="Poses file to write (default: "
                                              "estimates/<seq_id>/poses_<method>.json)."),
           masks: str = typer.Option("auto", help="Hand-object masks: auto | sequence | depth | background | gt."),
           hand: str = typer.Option("auto", help="Which hand holds the object: auto | right | left."),
           sleeve_color: Optional[str] = typer.Option(None, help="Sleeve colour R,G,B (default: estimated)."),
           force: bool = typer.Option(False, help="Recompute even if the poses file exists with the same settings."),
+          setting: list[str] = typer.Option([], "--set", help="Method setting key=value (repeatable, JSON "
+                                            "values), e.g. --set depth=off or --set 'ba_sources=[\"sfm\",\"hand\"]'."),
           as_json: bool = typer.Option(False, "--json", help="Print one JSON object.")):
     """Stage 1: one rigid transform (cam_from_obj) per frame, written as a poses file."""
     from showme.poses.base import get_method
     from showme.poses.run import estimate_poses
 
-    conf = {}
+    conf = _parse_settings(setting)
     m_default = get_method(method).default_conf
     for key, val in (("masks", masks), ("hand", hand), ("sleeve_rgb", _parse_rgb(sleeve_color))):
         if key in m_default and val != m_default[key]:

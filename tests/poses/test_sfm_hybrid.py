@@ -38,10 +38,27 @@ def test_sfm_failure_is_a_result(hand_seq, tmp_path):
     assert pf.num_estimated == 0 and "failure" in pf.info and path.is_file()
 
 
-def test_hybrid_gives_every_frame_a_metric_pose(sfm_result, hand_seq):
+def test_hybrid_with_depth_beats_sfm(sfm_result, hand_seq):
     pf_sfm, sfm_path = sfm_result
     pf, _ = estimate_poses(hand_seq, "hybrid", sfm_path.with_name("poses_hybrid.json"))
     seq = open_sequence(hand_seq)
+    assert pf.metric_scale and pf.info["backbone"] == "rgbd-odometry" and pf.num_estimated == len(seq)
+    assert pf.info["odometry"]["registered"] == len(seq) and pf.info["joint_ba"]["links"] >= len(seq) - 1
+    gt = seq.gt_poses()
+    res = evaluate_rigid(pf.poses, gt, metric_scale=True)
+    sfm = evaluate_rigid(pf_sfm.poses, gt, metric_scale=False)
+    assert res["detection_rate"] == 100.0 and res["rot_err_deg"] < 1.5, res["rot_err_deg"]
+    assert res["rel_pose_quality"]["2cm_4deg"] > max(95.0, sfm["rel_pose_quality"]["2cm_4deg"])
+    # the SfM model is placed in the odometry's metric frame with the scale from the sensor depth
+    true_scale = sfm["alignment"]["scale"]
+    assert pf.info["models_used"] and abs(pf.info["models_used"][0]["scale"] / true_scale - 1) < 0.08
+
+
+def test_hybrid_rgb_only_gives_every_frame_a_metric_pose(sfm_result, hand_seq):
+    pf_sfm, sfm_path = sfm_result
+    pf, _ = estimate_poses(hand_seq, "hybrid", sfm_path.with_name("poses_hybrid_rgb.json"), {"depth": "off"})
+    seq = open_sequence(hand_seq)
+    assert pf.info["backbone"] == "sfm" and pf.info["odometry"] is None
     assert pf.num_estimated == len(seq) and pf.info["models_used"]
     res = evaluate_rigid(pf.poses, seq.gt_poses(), metric_scale=pf.metric_scale)
     assert res["detection_rate"] == 100.0
@@ -61,3 +78,14 @@ def test_fit_sphere():
     d /= np.linalg.norm(d, axis=1, keepdims=True)
     c, r = fit_sphere(np.array([1.0, 2.0, 3.0]) + 0.7 * d)
     assert np.allclose(c, [1, 2, 3], atol=1e-9) and abs(r - 0.7) < 1e-9
+
+
+def test_hybrid_depth_on_without_depth_is_a_clear_error(hand_seq, tmp_path):
+    from showme.errors import ShowmeError
+
+    seq_dir = tmp_path / "no_depth"
+    shutil.copytree(hand_seq, seq_dir, ignore=shutil.ignore_patterns("depth"))
+    with pytest.raises(ShowmeError, match="no depth"):
+        estimate_poses(seq_dir, "hybrid", tmp_path / "p.json", {"depth": "on"})
+    with pytest.raises(ShowmeError, match="unknown depth setting"):
+        estimate_poses(seq_dir, "hybrid", tmp_path / "p.json", {"depth": "maybe"})

@@ -78,7 +78,7 @@ class FitStats:
         return {"inliers": round(self.inliers, 4), "rmse_mm": round(self.rmse_m * 1e3, 3), "points": self.points}
 
 
-def _pairs(model: ScanModel, X_cam: np.ndarray, obj_from_cam: np.ndarray, radius: float):
+def front_facing_pairs(model: ScanModel, X_cam: np.ndarray, obj_from_cam: np.ndarray, radius: float):
     """Frame points moved into the scan frame, their nearest scan points and normals, for the pairs
     within ``radius`` whose scan normal faces the camera."""
     Y = X_cam @ obj_from_cam[:3, :3].T + obj_from_cam[:3, 3]
@@ -92,7 +92,7 @@ def _pairs(model: ScanModel, X_cam: np.ndarray, obj_from_cam: np.ndarray, radius
 
 
 def fit_stats(model: ScanModel, X_cam: np.ndarray, obj_from_cam: np.ndarray, radius: float) -> FitStats:
-    Y, q, n, ok = _pairs(model, X_cam, obj_from_cam, radius)
+    Y, q, n, ok = front_facing_pairs(model, X_cam, obj_from_cam, radius)
     if not ok.any():
         return FitStats(0.0, float("inf"), len(X_cam))
     r = np.einsum("ni,ni->n", n, Y - q)
@@ -109,7 +109,7 @@ def icp_point_to_plane(model: ScanModel, X_cam: np.ndarray, obj_from_cam: np.nda
     T = np.asarray(obj_from_cam, dtype=np.float64).copy()
     radii = np.geomspace(cfg.start_radius_m, cfg.final_radius_m, cfg.iterations)
     for radius in radii:
-        Y, q, n, _ = _pairs(model, X_cam, T, radius)
+        Y, q, n, _ = front_facing_pairs(model, X_cam, T, radius)
         if len(Y) < 6:
             break
         r = np.einsum("ni,ni->n", n, Y - q)

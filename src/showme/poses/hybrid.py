@@ -1,4 +1,17 @@
-"""``hybrid``: SfM where it registers, the hand where it does not, in one metric frame.
+"""``hybrid``: one metric trajectory from every cue the sequence has.
+
+With depth (``depth: auto`` and the sequence has it, as SHOWMe and the synthetic data do; ``off``
+forces the RGB-only route):
+
+1. The RGB-D odometry of :mod:`showme.poses.depth_odometry` (the hand-object's depth points
+   registered frame to keyframe, plus loop closures) is the backbone: metric, and it does not care
+   whether the object has texture.
+2. ``sfm``'s models (all of them) and then the hand (``hand-smooth``) are placed in its frame and
+   fill the frames it could not register (a frame without depth, an empty mask).
+3. A light robust smoothing, then the joint refinement: a pose graph over the odometry's links and
+   loop closures with a smooth-motion prior (:mod:`showme.poses.joint_ba`).
+
+Without depth (the RGB-only route, the paper's setting):
 
 1. Run ``sfm`` (every model it makes, not only the largest), ``hand-fixed`` (metric, the frames the
    hand is seen in) and ``hand-smooth`` (the same smoothed, gaps filled).
@@ -18,9 +31,24 @@
    Frames with neither come from the smoother's interpolation.
 4. A light robust smoothing (the ``hand-smooth`` smoother, ``sigma`` frames) over the result removes
    the jumps where the sources meet.
+5. Optionally, the joint refinement (``ba_sources``, below): one bundle adjustment over every
+   frame's pose, the placed
+   models' 3-D points (their SfM observations), the 21 hand keypoints as points fixed in the object
+   frame (the detector's 2-D keypoints as observations) and a smooth-motion prior. It ties the SfM
+   pieces to each other through the hand and gives the frames SfM missed the hand plus the motion.
+   Skipped when the hand could not place the largest model (no metric frame for the keypoints).
+
+``ba_sources`` chooses the observations of the refinement (``sfm``, ``hand``, ``odometry``); ``auto``
+is ``odometry`` with depth and none (no refinement) without, as measured on ``--preset bench``
+(``benchmarks/bench_poses.py``): with the odometry, adding SfM's and the hand's observations
+lowered the accuracy; without it, the adjustment of SfM + hand lowered the relative pose quality of
+the RGB-only route (it pulled a well-registered large box from 100% to 32% @(5cm & 10°)), so step 5
+of the RGB-only route is there to be asked for (``--set ba_sources=sfm,hand``), not a default.
 """
 
 from __future__ import annotations
+
+from pathlib import Path
 
 import numpy as np
 
@@ -30,7 +58,12 @@ from showme.geometry.rotations import geodesic_distance, matrix_to_rotvec, rotve
 from showme.geometry.trajectory import apply_alignment_to_poses
 from showme.geometry.transforms import camera_center, make_sim3, make_transform
 from showme.log import logger
+from showme.errors import ShowmeError
 from showme.poses.base import PoseMethod, register
+from showme.poses.depth_odometry import OdometryConfig, depth_odometry, load_odometry, save_odometry
+from showme.poses.masks import MaskSource
+from showme.poses.joint_ba import JointBAConfig, Observations, joint_bundle_adjust
+from showme.poses.sfm import load_tracks
 from showme.poses.smoothing import smooth_poses
 
 
@@ -100,66 +133,186 @@ def _interp_correction(Ea: np.ndarray, Eb: np.ndarray, u: float) -> np.ndarray:
     return make_transform(R, (1 - u) * Ea[:3, 3] + u * Eb[:3, 3])
 
 
+def triangulate_keypoints(poses: np.ndarray, uv: np.ndarray, K: np.ndarray, min_views: int = 5) -> np.ndarray | None:
+    """Each of the J keypoints in the object frame (``Jx3``, m) from its 2-D detections ``uv``
+    (``F x J x 2``, NaN where missing) in frames of known ``cam_from_obj`` ``poses`` (``Fx4x4``) and
+    intrinsics ``K`` (``Fx3x3``): linear triangulation, then two rounds re-weighted by the
+    reprojection error (Cauchy, 8 px). ``None`` when a keypoint has fewer than ``min_views``."""
+    P = np.einsum("nij,njk->nik", K, poses[:, :3, :])  # F x 3 x 4
+    out = []
+    for j in range(uv.shape[1]):
+        ok = np.all(np.isfinite(uv[:, j]), axis=1)
+        if ok.sum() < min_views:
+            return None
+        Pj, x = P[ok], uv[ok, j]
+        w = np.ones(len(x))
+        for _ in range(3):
+            A = np.concatenate([(x[:, :1] * Pj[:, 2] - Pj[:, 0]) * w[:, None],
+                                (x[:, 1:] * Pj[:, 2] - Pj[:, 1]) * w[:, None]])
+            X = np.linalg.svd(A)[2][-1]
+            X = X[:3] / X[3]
+            proj = np.einsum("nij,j->ni", Pj, np.append(X, 1.0))
+            err = np.linalg.norm(proj[:, :2] / proj[:, 2:] - x, axis=1)
+            w = 1.0 / (1.0 + (err / 8.0) ** 2)
+        out.append(X)
+    return np.stack(out)
+
+
 @register
 class Hybrid(PoseMethod):
     name = "hybrid"
     metric_scale = True
     default_conf = {"masks": "auto", "sleeve_rgb": None, "hand": "auto", "sfm": {}, "outlier_factor": 3.0,
-                    "min_shared": 4, "max_model_rot_deg": 25.0, "sigma_frames": 1.0, "scale_from": "auto"}
+                    "min_shared": 4, "max_model_rot_deg": 25.0, "sigma_frames": 1.0, "scale_from": "auto",
+                    "depth": "auto", "odometry": {}, "joint_ba": True, "ba": {},
+                    "ba_sources": "auto"}
 
     def estimate(self, seq: Sequence, work_dir=None) -> PosesFile:
         c = self.conf
         common = {"masks": c["masks"], "sleeve_rgb": c["sleeve_rgb"]}
+        hand_conf = {**common, "hand": c["hand"]}
         from showme.poses.run import estimate_poses
 
-        sfm, _ = estimate_poses(seq, "sfm", None if work_dir is None else work_dir / "poses_sfm.json",
-                                {**common, **c["sfm"]})
-        hand = estimate_poses(seq, "hand-smooth", None if work_dir is None else work_dir / "poses_hand-smooth.json",
-                              {**common, "hand": c["hand"]})[0].poses
+        def cached(method, conf):
+            return estimate_poses(seq, method, None if work_dir is None else work_dir / f"poses_{method}.json", conf)
+
+        if c["depth"] not in ("auto", "on", "off"):
+            raise ShowmeError(f"hybrid: unknown depth setting '{c['depth']}'", None, "use auto, on or off")
+        use_depth = c["depth"] == "on" or (c["depth"] == "auto" and seq.has_depth)
+        if use_depth and not seq.has_depth:
+            raise ShowmeError("hybrid: depth=on but the sequence has no depth", seq.path,
+                              "give the depth (--depth-root) or use --set depth=off")
+        sfm, sfm_path = cached("sfm", {**common, **c["sfm"]})
+        hand = cached("hand-smooth", hand_conf)[0].poses
         # the models are placed with the frames where the hand was really seen (not gap-filled ones)
-        seen = estimate_poses(seq, "hand-fixed", None if work_dir is None else work_dir / "poses_hand-fixed.json",
-                              {**common, "hand": c["hand"]})[0].poses
+        seen_pf = cached("hand-fixed", hand_conf)[0]
+        seen = seen_pf.poses
+        odo = None
+        if use_depth:
+            odo = self._odometry(seq, work_dir)
+            if odo.info["registered"] < 2:
+                logger.warning("%s [hybrid]: the RGB-D odometry registered %d frame(s); going on without it",
+                               seq.seq_id, odo.info["registered"])
+                odo = None
+        reference = odo.track if odo is not None else seen
         models = [{f: T for f, T in sfm.poses.items() if T is not None}]
         models += [{f: np.asarray(T) for f, T in m.items()} for m in sfm.info.get("other_models", [])]
         centres = list(sfm.info.get("object_centres") or []) + [None] * len(models)
         depth_scales = list(sfm.info.get("depth_scales") or []) + [None] * len(models)
         if c["scale_from"] == "hand":
             depth_scales = [None] * len(depth_scales)
-        placed = {}
-        used = []
-        metric = True
+        placed, used, sims, metric = self._place_models(models, reference, centres, depth_scales,
+                                                        backbone_free=odo is None)
+        frames = seq.frame_ids
+        if odo is not None:
+            # the odometry is the backbone; SfM and then the hand (both placed in its frame) fill its gaps
+            out = {f: odo.track.get(f) for f in frames}
+            n_sfm = sum(1 for f in frames if out[f] is None and f in placed)
+            for f in frames:
+                if out[f] is None and f in placed:
+                    out[f] = placed[f]
+            hand_in_ref = self._hand_in(reference=out, hand=hand, frames=frames)
+            n_gap = self._fill_gaps(out, hand_in_ref, frames)
+        else:
+            out = {f: placed.get(f) for f in frames}
+            n_sfm = len(placed)
+            n_gap = self._fill_gaps(out, hand, frames)
+        smoothed, n_out = smooth_poses(out, frames, sigma=c["sigma_frames"], window=5, outlier_deg=30.0,
+                                       outlier_m=0.1)
+        logger.info("%s [hybrid]: %s, %d SfM model(s) placed (%d frames from SfM), %d frames from the hand, "
+                    "%d outliers", seq.seq_id, "RGB-D odometry backbone" if odo is not None else "SfM backbone",
+                    len(used), n_sfm, n_gap, n_out)
+        info = {"backbone": "rgbd-odometry" if odo is not None else "sfm", "models_used": used,
+                "sfm_frames": n_sfm, "hand_frames": n_gap, "sfm_model_sizes": sfm.info.get("model_sizes", []),
+                "sfm_failure": sfm.info.get("failure"), "outliers_rejected": n_out,
+                "odometry": None if odo is None else odo.info}
+        sources = c["ba_sources"]
+        if sources == "auto":  # measured: without the odometry the adjustment of SfM + hand lowered the
+            sources = ["odometry"] if odo is not None else []  # quality; with it, SfM and hand pulled it off
+        if c["joint_ba"] and sources and metric and all(smoothed.get(f) is not None for f in frames):
+            tracks_file = sfm.info.get("tracks_file")
+            tracks = None
+            if tracks_file and (sfm_path.parent / tracks_file).is_file():
+                tracks = load_tracks(sfm_path.parent / tracks_file)
+            shape = None if odo is not None else seen_pf.info.get("hand_shape")
+            smoothed, info["joint_ba"] = self._joint_ba(seq, smoothed, sims, tracks, shape, odo, hand_conf, work_dir,
+                                                        set(sources))
+        return PosesFile(seq.seq_id, self.name, smoothed, metric, settings={"method": self.name, **c}, info=info)
+
+    def _odometry(self, seq: Sequence, work_dir):
+        """The RGB-D odometry, cached in ``work_dir`` (``odometry_<hash>.npz``, keyed by the sequence's
+        frames and the mask and odometry settings)."""
+        import hashlib
+        import json
+
+        c = self.conf
+        cfg = OdometryConfig(**c["odometry"])
+        key = {"seq": seq.seq_id, "frames": seq.frame_ids, "masks": c["masks"], "sleeve": c["sleeve_rgb"],
+               "odometry": cfg.to_dict()}
+        digest = hashlib.sha1(json.dumps(key, sort_keys=True, default=str).encode()).hexdigest()[:12]
+        cache = None if work_dir is None else Path(work_dir) / f"odometry_{digest}.npz"
+        if cache is not None and cache.is_file():
+            try:
+                return load_odometry(cache)
+            except (OSError, ValueError, KeyError) as e:
+                logger.warning("%s: unreadable odometry cache %s (%s); computing it again", seq.seq_id, cache, e)
+        odo = depth_odometry(seq, MaskSource(seq, c["masks"], c["sleeve_rgb"]), cfg)
+        if cache is not None:
+            cache.parent.mkdir(parents=True, exist_ok=True)
+            save_odometry(cache, odo)
+        return odo
+
+    def _place_models(self, models, reference, centres, depth_scales, backbone_free: bool):
+        """Each SfM model's similarity into the ``reference`` track's frame (see the module docstring)."""
+        c = self.conf
+        placed, used, sims, metric = {}, [], {}, True
         for k, m in enumerate(models):
             if not m:
                 continue
-            S, frames = robust_model_alignment(m, seen, centres[k], c["outlier_factor"], c["min_shared"],
+            S, frames = robust_model_alignment(m, reference, centres[k], c["outlier_factor"], c["min_shared"],
                                                depth_scales[k])
             if S is None:
-                if k == 0:  # the largest model is the backbone even when the hand cannot place it
+                if k == 0 and backbone_free:  # the largest model is the backbone even when the hand cannot place it
                     S, frames, metric = np.eye(4), [], False
                 else:
                     continue
             aligned = apply_alignment_to_poses(m, S)
-            rot = [np.rad2deg(geodesic_distance(aligned[f][:3, :3], seen[f][:3, :3])) for f in frames]
+            rot = [np.rad2deg(geodesic_distance(aligned[f][:3, :3], reference[f][:3, :3])) for f in frames]
             disagreement = float(np.median(rot)) if rot else None
             if k > 0 and (disagreement is None or disagreement > c["max_model_rot_deg"]):
                 continue
             used.append({"model": k, "frames": len(m), "shared": len(frames),
                          "scale": float(np.cbrt(np.linalg.det(S[:3, :3]))),
                          "median_rot_disagreement_deg": disagreement})
+            sims[k] = S
             for f, T in aligned.items():
                 placed.setdefault(f, T)
-        frames = seq.frame_ids
-        out: dict[str, np.ndarray | None] = {f: placed.get(f) for f in frames}
-        sfm_idx = [i for i, f in enumerate(frames) if f in placed]
+        return placed, used, sims, metric
+
+    @staticmethod
+    def _hand_in(reference: dict, hand: dict, frames: list[str]) -> dict:
+        """The hand track moved into the reference track's frame (a rigid fit on the frames both have)."""
+        from showme.geometry.trajectory import align_trajectory
+
+        ref = {f: T for f, T in reference.items() if T is not None}
+        if not ref:
+            return hand
+        al = align_trajectory({f: T for f, T in hand.items() if T is not None and f in ref}, ref, with_scale=False)
+        return apply_alignment_to_poses(hand, al.matrix)
+
+    @staticmethod
+    def _fill_gaps(out: dict, hand: dict, frames: list[str]) -> int:
+        """Frames of ``out`` still ``None`` take the hand's motion, anchored to ``out`` at both ends of
+        the gap (module docstring, step 3); returns how many."""
+        have = [i for i, f in enumerate(frames) if out[f] is not None]
+        anchors = {i: out[frames[i]] for i in have}
         n_gap = 0
         for i, f in enumerate(frames):
             if out[f] is not None or hand.get(f) is None:
                 continue
-            before = [j for j in sfm_idx if j < i and hand.get(frames[j]) is not None]
-            after = [j for j in sfm_idx if j > i and hand.get(frames[j]) is not None]
-            corr = []
-            for j in (before[-1:] + after[:1]):
-                corr.append((j, placed[frames[j]] @ np.linalg.inv(hand[frames[j]])))
+            before = [j for j in have if j < i and hand.get(frames[j]) is not None]
+            after = [j for j in have if j > i and hand.get(frames[j]) is not None]
+            corr = [(j, anchors[j] @ np.linalg.inv(hand[frames[j]])) for j in (before[-1:] + after[:1])]
             if not corr:
                 out[f] = hand[f]
             elif len(corr) == 1:
@@ -168,11 +321,53 @@ class Hybrid(PoseMethod):
                 (a, Ea), (b, Eb) = corr
                 out[f] = _interp_correction(Ea, Eb, (i - a) / (b - a)) @ hand[f]
             n_gap += 1
-        smoothed, n_out = smooth_poses(out, frames, sigma=c["sigma_frames"], window=5, outlier_deg=30.0,
-                                       outlier_m=0.1)
-        logger.info("%s [hybrid]: %d SfM model(s) placed (%d frames), %d frames from the hand, %d outliers",
-                    seq.seq_id, len(used), len(placed), n_gap, n_out)
-        return PosesFile(seq.seq_id, self.name, smoothed, metric, settings={"method": self.name, **c},
-                         info={"models_used": used, "sfm_frames": len(placed), "hand_frames": n_gap,
-                               "sfm_model_sizes": sfm.info.get("model_sizes", []),
-                               "sfm_failure": sfm.info.get("failure"), "outliers_rejected": n_out})
+        return n_gap
+
+    def _joint_ba(self, seq: Sequence, poses: dict, sims: dict, tracks: list | None, shape, odo,
+                  hand_conf: dict, work_dir, sources: set) -> tuple[dict, dict]:
+        """:func:`joint_bundle_adjust` over every frame: the placed models' points, the hand keypoints
+        and, with depth, the odometry's links and loop closures."""
+        from showme.poses.hand import DETECTION_CONF, detect_sequence
+
+        frames = seq.frame_ids
+        index = {f: i for i, f in enumerate(frames)}
+        conf = JointBAConfig(**self.conf["ba"])
+        sf, sp, suv, pts = [], [], [], []
+        n_pts = 0
+        for k, S in sorted(sims.items()):
+            if tracks is None or k >= len(tracks) or "sfm" not in sources:
+                continue
+            tr = tracks[k]
+            n = min(len(tr["xyz"]), conf.max_points_per_model)
+            keep = (tr["obs_point"] < n) & np.isin(tr["obs_frame"], list(index))
+            sf.append(np.array([index[f] for f in tr["obs_frame"][keep]], int))
+            sp.append(tr["obs_point"][keep] + n_pts)
+            suv.append(tr["obs_uv"][keep])
+            pts.append(tr["xyz"][:n] @ S[:3, :3].T + S[:3, 3])
+            n_pts += n
+        Ks = np.stack([seq.intrinsics(f).K for f in frames])
+        P0 = np.stack([poses[f] for f in frames])
+        hand_uv = np.full((len(frames), 21, 2), np.nan)
+        if "hand" in sources:
+            dets = detect_sequence(seq, {**DETECTION_CONF, **hand_conf}, work_dir)
+            for i, f in enumerate(frames):
+                if dets.get(f) is not None and dets[f]["score"] >= conf.min_hand_score:
+                    hand_uv[i] = dets[f]["px"]
+        if "hand" in sources:
+            shape = triangulate_keypoints(P0, hand_uv, Ks) if shape is None else np.asarray(shape)
+        if shape is None or "hand" not in sources:  # (too few detections to place the keypoints)
+            shape, hand_uv = np.zeros((21, 3)), np.full_like(hand_uv, np.nan)
+        li, lj, lM = [], [], []
+        if odo is not None and "odometry" in sources:
+            for f, link in odo.links.items():
+                if link is not None and link[0] != f:
+                    li.append(index[link[0]]), lj.append(index[f]), lM.append(link[1])
+            for a, b, M, _ in odo.loops:
+                li.append(index[a]), lj.append(index[b]), lM.append(M)
+        obs = Observations(np.concatenate(sf) if sf else np.zeros(0, int),
+                           np.concatenate(sp) if sp else np.zeros(0, int),
+                           np.concatenate(suv) if suv else np.zeros((0, 2)),
+                           np.concatenate(pts) if pts else np.zeros((0, 3)), hand_uv, shape, Ks,
+                           np.array(li, int), np.array(lj, int), np.stack(lM) if lM else np.zeros((0, 4, 4)))
+        refined, _, info = joint_bundle_adjust(P0, obs, conf)
+        return {f: refined[i] for i, f in enumerate(frames)}, info

@@ -58,6 +58,42 @@ def _import_pycolmap():
     return pycolmap
 
 
+def model_tracks(rec, max_points: int = 4000, min_track: int = 3) -> dict:
+    """A model's 3-D points and their observations as arrays, for a later joint bundle adjustment.
+
+    Keeps the ``max_points`` points with the longest tracks (at least ``min_track`` observations).
+    Returns ``{"xyz": Px3 (model units), "obs_frame": O (frame ids, str), "obs_point": O (index into
+    xyz), "obs_uv": Ox2 (pixels)}``.
+    """
+    items = [(pid, p) for pid, p in rec.points3D.items() if p.track.length() >= min_track]
+    items.sort(key=lambda kv: -kv[1].track.length())
+    items = items[:max_points]
+    xyz = np.array([p.xyz for _, p in items], float).reshape(-1, 3)
+    frames, point, uv = [], [], []
+    for k, (_, p) in enumerate(items):
+        for el in p.track.elements:
+            image = rec.images[el.image_id]
+            frames.append(Path(image.name).stem)
+            point.append(k)
+            uv.append(image.points2D[el.point2D_idx].xy)
+    return {"xyz": xyz, "obs_frame": np.array(frames, dtype=str), "obs_point": np.array(point, np.int32),
+            "obs_uv": np.array(uv, float).reshape(-1, 2)}
+
+
+def save_tracks(path: Path, tracks: list[dict]) -> None:
+    """Every model's :func:`model_tracks` in one ``.npz`` (keys ``m<k>_<name>``, models in the poses
+    file's order: the largest first)."""
+    np.savez_compressed(path, num_models=len(tracks),
+                        **{f"m{k}_{name}": v for k, t in enumerate(tracks) for name, v in t.items()})
+
+
+def load_tracks(path: Path) -> list[dict]:
+    """The inverse of :func:`save_tracks`."""
+    with np.load(path) as z:
+        return [{name: z[f"m{k}_{name}"] for name in ("xyz", "obs_frame", "obs_point", "obs_uv")}
+                for k in range(int(z["num_models"]))]
+
+
 def depth_scale(seq: Sequence, rec, step: int = 3, max_points: int = 400) -> float | None:
     """Metres per model unit: the median, over the observations of the model's 3-D points in every
     ``step``-th registered frame, of the sensor depth at the keypoint over the point's depth in the
@@ -166,7 +202,7 @@ class StructureFromMotion(PoseMethod):
         opts.mapper.abs_pose_min_num_inliers = c["abs_pose_min_num_inliers"]
         logger.info("%s: incremental mapping of %d frames (%s matching)", seq.seq_id, len(names), pairing)
         recs = pycolmap.incremental_mapping(db, img_dir, work / "models", opts)
-        models, centres, depth_scales, cameras = [], [], [], []
+        models, centres, depth_scales, cameras, tracks = [], [], [], [], []
         for rec in (recs or {}).values():
             poses = {}
             for image in rec.images.values():
@@ -180,14 +216,17 @@ class StructureFromMotion(PoseMethod):
                 centres.append(np.median(pts, axis=0).tolist() if len(pts) else None)
                 depth_scales.append(depth_scale(seq, rec) if seq.has_depth else None)
                 cameras.append([list(map(float, cam.params)) for cam in rec.cameras.values()])
+                tracks.append(model_tracks(rec))
         order = sorted(range(len(models)), key=lambda i: len(models[i]), reverse=True)
         models, centres = [models[i] for i in order], [centres[i] for i in order]
         depth_scales = [depth_scales[i] for i in order]
         cameras = [cameras[i] for i in order]
+        save_tracks(work / "tracks.npz", [tracks[i] for i in order])
         info = {"pairing": pairing, "num_models": len(models), "model_sizes": [len(m) for m in models],
                 "object_centres": centres,  # median of each model's 3-D points (hand-object pixels only)
                 "depth_scales": depth_scales,  # metres per model unit, from the sensor depth (None without depth)
-                "cameras": cameras,  # per model: the PINHOLE params fx, fy, cx, cy of each camera after mapping
+                "cameras": cameras,
+                "tracks_file": f"{work.name}/tracks.npz",  # beside the poses file: points and observations  # per model: the PINHOLE params fx, fy, cx, cy of each camera after mapping
                 "other_models": [{f: T.tolist() for f, T in m.items()} for m in models[1:]]}
         if not models:
             info["failure"] = "no model: too few features or matches (texture-less object, or bad masks)"
