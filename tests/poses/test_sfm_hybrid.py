@@ -1,6 +1,7 @@
 """SfM and the hybrid on a short synthetic sequence."""
 
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -89,3 +90,27 @@ def test_hybrid_depth_on_without_depth_is_a_clear_error(hand_seq, tmp_path):
         estimate_poses(seq_dir, "hybrid", tmp_path / "p.json", {"depth": "on"})
     with pytest.raises(ShowmeError, match="unknown depth setting"):
         estimate_poses(seq_dir, "hybrid", tmp_path / "p.json", {"depth": "maybe"})
+
+
+ROBOVISION = Path(__file__).resolve().parents[3] / "shared" / "data" / "robovision" / "2016_10_24__18_26_00"
+
+
+@pytest.mark.skipif(not ROBOVISION.is_dir(), reason="../shared/data/robovision not available")
+def test_global_mapper_registers_a_real_ring_of_cameras(tmp_path):
+    from showme.importers.robovision import import_robovision
+    from showme.poses.sfm import REAL_DARK_CONF
+
+    scene = tmp_path / "data"
+    import_robovision(ROBOVISION, scene)
+    seq = open_sequence(scene / ROBOVISION.name)
+    pf, _ = estimate_poses(seq, "sfm", tmp_path / "p.json", {**REAL_DARK_CONF, "mapper": "global"})
+    assert pf.num_estimated == 12 and "global mapper" in pf.info["pairing"]
+    res = evaluate_rigid(pf.poses, seq.gt_poses(), metric_scale=False)  # the calibration is the truth
+    assert res["rot_err_deg"] < 1.0, res["rot_err_deg"]
+
+
+def test_unknown_mapper_is_a_clear_error(hand_seq, tmp_path):
+    from showme.errors import ShowmeError
+
+    with pytest.raises(ShowmeError, match="unknown mapper"):
+        estimate_poses(hand_seq, "sfm", tmp_path / "p.json", {"mapper": "magic"})

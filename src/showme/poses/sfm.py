@@ -8,8 +8,10 @@
 - exhaustive matching for short sequences (up to ``exhaustive_max_frames``), else sequential matching
   with ``overlap`` neighbours (plus quadratic overlap); loop detection is off (it needs a vocabulary
   file from the internet);
-- incremental mapping with several models allowed; the largest model wins; frames it does not
-  register are ``null``. The scale is unknown (``metric_scale: false``); the other models are kept
+- incremental mapping with several models allowed (``mapper: incremental``, the default), or
+  COLMAP's global mapper (GLOMAP: rotation averaging, then positions; ``global``), or the global
+  one when the incremental one leaves frames out (``both``); the largest model wins; frames it does
+  not register are ``null``. The scale is unknown (``metric_scale: false``); the other models are kept
   in the poses file's ``info`` (for the hybrid method).
 A failed reconstruction (no model) is a poses file with every frame ``null`` and the reason in
 ``info.failure``, not an exception.
@@ -124,13 +126,15 @@ class StructureFromMotion(PoseMethod):
                     "peak_threshold": 0.0033, "mask_dilate_px": 7, "exhaustive_max_frames": 60, "overlap": 12,
                     "min_model_size": 3, "num_threads": -1, "seed": 0, "clahe_clip": 3.0,
                     "domain_size_pooling": False, "estimate_affine_shape": False, "guided_matching": False, "init_min_num_inliers": 100, "abs_pose_min_num_inliers": 30,
-                    "min_num_matches": 15, "refine_focal": False}
+                    "min_num_matches": 15, "refine_focal": False, "mapper": "incremental"}
 
     def estimate(self, seq: Sequence, work_dir=None) -> PosesFile:
         import cv2
 
         pycolmap = _import_pycolmap()
         c = self.conf
+        if c["mapper"] not in ("incremental", "global", "both"):
+            raise ShowmeError(f"sfm: unknown mapper '{c['mapper']}'", None, "use incremental, global or both")
         work = Path(work_dir or ".") / f"sfm_{seq.seq_id}"
         if work.exists():
             shutil.rmtree(work)
@@ -200,8 +204,29 @@ class StructureFromMotion(PoseMethod):
         opts.min_num_matches = c["min_num_matches"]
         opts.mapper.init_min_num_inliers = c["init_min_num_inliers"]
         opts.mapper.abs_pose_min_num_inliers = c["abs_pose_min_num_inliers"]
-        logger.info("%s: incremental mapping of %d frames (%s matching)", seq.seq_id, len(names), pairing)
-        recs = pycolmap.incremental_mapping(db, img_dir, work / "models", opts)
+        recs = {}
+        if c["mapper"] in ("incremental", "both"):
+            logger.info("%s: incremental mapping of %d frames (%s matching)", seq.seq_id, len(names), pairing)
+            recs = dict(pycolmap.incremental_mapping(db, img_dir, work / "models", opts) or {})
+        if c["mapper"] == "global" or (c["mapper"] == "both" and max((r.num_reg_images() for r in recs.values()),
+                                                                     default=0) < len(names)):
+            # global SfM (GLOMAP: rotation averaging, then positions): it needs no chain of three-view
+            # tracks from one image to the next, which a ring of widely spaced cameras does not have
+            gopts = pycolmap.GlobalPipelineOptions()
+            gopts.num_threads = c["num_threads"]
+            gopts.random_seed = c["seed"]
+            gopts.min_num_matches = c["min_num_matches"]
+            gopts.mapper.bundle_adjustment.refine_focal_length = bool(c["refine_focal"])
+            gopts.mapper.bundle_adjustment.refine_extra_params = False
+            gopts.mapper.global_positioning.use_gpu = False
+            gopts.mapper.bundle_adjustment.ceres.use_gpu = False
+            logger.info("%s: global mapping of %d frames", seq.seq_id, len(names))
+            grecs = pycolmap.global_mapping(db, img_dir, work / "models_global", gopts) or {}
+            best_inc = max((r.num_reg_images() for r in recs.values()), default=0)
+            best_glob = max((r.num_reg_images() for r in grecs.values()), default=0)
+            if best_glob > best_inc:
+                recs = dict(grecs)
+                pairing += ", global mapper"
         models, centres, depth_scales, cameras, tracks = [], [], [], [], []
         for rec in (recs or {}).values():
             poses = {}
