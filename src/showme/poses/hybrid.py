@@ -211,7 +211,7 @@ class Hybrid(PoseMethod):
             for f in frames:
                 if out[f] is None and f in placed:
                     out[f] = placed[f]
-            hand_in_ref = self._hand_in(reference=out, hand=hand, frames=frames)
+            hand_in_ref = self._hand_in(reference=out, hand=hand)
             n_gap = self._fill_gaps(out, hand_in_ref, frames)
         else:
             out = {f: placed.get(f) for f in frames}
@@ -290,7 +290,7 @@ class Hybrid(PoseMethod):
         return placed, used, sims, metric
 
     @staticmethod
-    def _hand_in(reference: dict, hand: dict, frames: list[str]) -> dict:
+    def _hand_in(reference: dict, hand: dict) -> dict:
         """The hand track moved into the reference track's frame (a rigid fit on the frames both have)."""
         from showme.geometry.trajectory import align_trajectory
 
