@@ -5,7 +5,13 @@ with the settings for dark, low-contrast images (showme.poses.sfm.REAL_DARK_CONF
 COLMAP's global mapper (GLOMAP) and with the defaults, and prints the registered views and the rotation / translation error after a
 similarity alignment to the calibration. Target: all 12 views, rotation error under 1 degree.
 
-Run: .venv/bin/python benchmarks/bench_sfm_robovision.py [ROBOVISION_DIR]
+With --tracks it prints instead why a scene fails to chain: for each ring neighbour pair, the SIFT
+matches (ratio test) that the calibration's epipolar geometry confirms (Sampson error under 2 px), and
+the three-view tracks through the middle view of each neighbour triplet (a keypoint of view i+1 with a
+confirmed match in both i and i+2): the incremental mapper registers view i+2 only from such tracks.
+Descriptors rotation-invariant (as COLMAP's default) and upright (the ring's cameras are upright).
+
+Run: .venv/bin/python benchmarks/bench_sfm_robovision.py [ROBOVISION_DIR] [--tracks]
 """
 
 from __future__ import annotations
@@ -16,6 +22,64 @@ import time
 from pathlib import Path
 
 
+def confirmed_matches(kd, seq, fids, i, j, ratio=0.8):
+    """``{keypoint of view i: keypoint of view j}`` for the ratio-test matches within 2 px (Sampson) of
+    the calibration's epipolar geometry."""
+    import cv2
+    import numpy as np
+
+    P = seq.gt_poses()
+    T = P[fids[j]] @ np.linalg.inv(P[fids[i]])
+    t = T[:3, 3]
+    E = np.array([[0, -t[2], t[1]], [t[2], 0, -t[0]], [-t[1], t[0], 0]]) @ T[:3, :3]
+    F = np.linalg.inv(seq.intrinsics(fids[j]).K).T @ E @ np.linalg.inv(seq.intrinsics(fids[i]).K)
+    (p1, d1), (p2, d2) = kd[i], kd[j]
+    knn = cv2.BFMatcher().knnMatch(d1, d2, k=2)
+    a = np.array([m.queryIdx for m, _ in knn])
+    b = np.array([m.trainIdx for m, _ in knn])
+    r = np.array([m.distance / max(n.distance, 1e-9) for m, n in knn])
+    x1, x2 = np.c_[p1[a], np.ones(len(a))], np.c_[p2[b], np.ones(len(b))]
+    l2, l1 = x1 @ F.T, x2 @ F
+    s = np.abs(np.sum(x2 * l2, 1)) / np.sqrt(l2[:, 0] ** 2 + l2[:, 1] ** 2 + l1[:, 0] ** 2 + l1[:, 1] ** 2)
+    ok = (s < 2.0) & (r < ratio)
+    return dict(zip(a[ok].tolist(), b[ok].tolist()))
+
+
+def track_diagnostic(data_dir) -> None:
+    import cv2
+    import numpy as np
+
+    from showme.data import open_sequence
+    from showme.poses.sfm import normalise_contrast
+
+    sift = cv2.SIFT_create(nfeatures=8192, contrastThreshold=0.01)
+    print("per ring neighbour pair i,i+1: confirmed matches / three-view tracks i,i+1,i+2 (sum, weakest triplet)")
+    for scene in sorted(Path(data_dir).iterdir()):
+        seq = open_sequence(scene)
+        fids = seq.frame_ids
+        for upright in (False, True):
+            kd = []
+            for f in fids:
+                g = cv2.cvtColor(normalise_contrast(seq.rgb(f), 4.0), cv2.COLOR_RGB2GRAY)
+                kps = sift.detect(g, None)
+                if upright:  # one descriptor per location, orientation fixed to the image's up
+                    kps = list({(round(k.pt[0], 1), round(k.pt[1], 1), round(k.size, 1)): k for k in kps}.values())
+                    for k in kps:
+                        k.angle = 0.0
+                kps, desc = sift.compute(g, kps)
+                kd.append((np.float32([k.pt for k in kps]), desc))
+            n = len(fids)
+            pairs = [len(confirmed_matches(kd, seq, fids, i, (i + 1) % n)) for i in range(n)]
+            triplets = []
+            for i in range(n):
+                j, k = (i + 1) % n, (i + 2) % n
+                triplets.append(len(set(confirmed_matches(kd, seq, fids, j, i)) & set(confirmed_matches(kd, seq, fids, j, k))))
+            print(f"{scene.name:22s} {'upright' if upright else 'rotation-invariant':18s} pairs "
+                  f"{sum(pairs):5d} (min {min(pairs):3d})  three-view tracks {sum(triplets):4d} "
+                  f"(min {min(triplets):2d} at views {int(np.argmin(triplets)) + 1}-{int(np.argmin(triplets)) + 3})",
+                  flush=True)
+
+
 def main() -> None:
     from showme.data import open_sequence
     from showme.evaluate.rigid import evaluate_rigid
@@ -23,9 +87,13 @@ def main() -> None:
     from showme.poses.run import estimate_poses
     from showme.poses.sfm import REAL_DARK_CONF
 
-    src = Path(sys.argv[1]) if len(sys.argv) > 1 else Path(__file__).resolve().parents[2] / "shared" / "data" / "robovision"
+    args = [a for a in sys.argv[1:] if not a.startswith("--")]
+    src = Path(args[0]) if args else Path(__file__).resolve().parents[2] / "shared" / "data" / "robovision"
     with tempfile.TemporaryDirectory() as tmp:
         import_robovision(src, Path(tmp) / "data")
+        if "--tracks" in sys.argv:
+            track_diagnostic(Path(tmp) / "data")
+            return
         print(f"{'scene':22s} {'settings':18s} {'registered':>10s} {'models':>10s} {'rot.err deg':>11s} "
               f"{'trans.err mm':>12s} {'seconds':>8s}")
         for scene in sorted((Path(tmp) / "data").iterdir()):

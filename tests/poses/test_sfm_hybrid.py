@@ -50,9 +50,15 @@ def test_hybrid_with_depth_beats_sfm(sfm_result, hand_seq):
     sfm = evaluate_rigid(pf_sfm.poses, gt, metric_scale=False)
     assert res["detection_rate"] == 100.0 and res["rot_err_deg"] < 1.5, res["rot_err_deg"]
     assert res["rel_pose_quality"]["2cm_4deg"] > max(95.0, sfm["rel_pose_quality"]["2cm_4deg"])
-    # the SfM model is placed in the odometry's metric frame with the scale from the sensor depth
+    # the odometry registered every frame, so SfM and the hand were not needed and not run
+    assert not pf.info["rgb_cues_run"] and not pf.info["models_used"]
+    # asked to run them anyway, the same poses, and the SfM model placed in the odometry's metric frame
+    # with the scale from the sensor depth
+    pf_all, _ = estimate_poses(hand_seq, "hybrid", sfm_path.with_name("poses_hybrid_all.json"), {"rgb_cues": "always"})
+    assert pf_all.info["rgb_cues_run"]
+    assert max(np.abs(pf_all.poses[f] - pf.poses[f]).max() for f in seq.frame_ids) < 1e-9
     true_scale = sfm["alignment"]["scale"]
-    assert pf.info["models_used"] and abs(pf.info["models_used"][0]["scale"] / true_scale - 1) < 0.08
+    assert pf_all.info["models_used"] and abs(pf_all.info["models_used"][0]["scale"] / true_scale - 1) < 0.08
 
 
 def test_hybrid_rgb_only_gives_every_frame_a_metric_pose(sfm_result, hand_seq):

@@ -16,13 +16,13 @@ only cells whose hash is new.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from showme.errors import ShowmeError
+from showme.hashing import settings_digest
 
 DEFAULT_POSES = ("gt", "sfm", "hand-fixed", "hybrid")
 DEFAULT_RECON = ("vh", "fdr", "sdf")
@@ -114,7 +114,8 @@ class Cell:
 
 
 def settings_hash(obj) -> str:
-    return hashlib.sha1(json.dumps(obj, sort_keys=True, default=str).encode()).hexdigest()
+    """The full settings digest of a cell (:func:`showme.hashing.settings_digest`)."""
+    return settings_digest(obj)
 
 
 def sequence_fingerprint(seq_dir: str | Path) -> str:

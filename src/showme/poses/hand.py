@@ -20,7 +20,6 @@ keypoints), run on a crop around the hand-object mask, cached per sequence and s
 
 from __future__ import annotations
 
-import hashlib
 import json
 from pathlib import Path
 
@@ -32,6 +31,7 @@ from showme.data.sequence import Sequence
 from showme.geometry.pnp import solve_pnp
 from showme.geometry.procrustes import umeyama
 from showme.geometry.transforms import make_transform, transform_points
+from showme.hashing import settings_digest
 from showme.log import logger, progress
 from showme.poses.base import PoseMethod, register
 from showme.poses.detector import HandDetector, mask_roi
@@ -44,8 +44,7 @@ DETECTION_CONF = {"masks": "auto", "hand": "auto", "video": True, "crop_size": 2
 def detect_sequence(seq: Sequence, conf: dict, work_dir: Path | None = None) -> dict[str, dict | None]:
     """Per frame: ``{"px": 21x2, "world": 21x3, "score": float}`` or ``None``; cached in ``work_dir``."""
     key = {k: conf[k] for k in DETECTION_CONF}
-    digest = hashlib.sha1(json.dumps({"seq": seq.seq_id, "frames": seq.frame_ids, **key}, sort_keys=True,
-                                     default=str).encode()).hexdigest()[:12]
+    digest = settings_digest({"seq": seq.seq_id, "frames": seq.frame_ids, **key}, 12)
     cache = None if work_dir is None else Path(work_dir) / f"detections_{digest}.json"
     if cache is not None and cache.is_file():
         data = json.loads(cache.read_text())

@@ -57,6 +57,7 @@ from showme.data.sequence import Sequence
 from showme.geometry.rotations import geodesic_distance, matrix_to_rotvec, rotvec_to_matrix
 from showme.geometry.trajectory import apply_alignment_to_poses
 from showme.geometry.transforms import camera_center, make_sim3, make_transform
+from showme.hashing import settings_digest
 from showme.log import logger
 from showme.errors import ShowmeError
 from showme.poses.base import PoseMethod, register
@@ -165,7 +166,7 @@ class Hybrid(PoseMethod):
     default_conf = {"masks": "auto", "sleeve_rgb": None, "hand": "auto", "sfm": {}, "outlier_factor": 3.0,
                     "min_shared": 4, "max_model_rot_deg": 25.0, "sigma_frames": 1.0, "scale_from": "auto",
                     "depth": "auto", "odometry": {}, "joint_ba": True, "ba": {},
-                    "ba_sources": "auto"}
+                    "ba_sources": "auto", "rgb_cues": "auto"}
 
     def estimate(self, seq: Sequence, work_dir=None) -> PosesFile:
         c = self.conf
@@ -176,17 +177,14 @@ class Hybrid(PoseMethod):
         def cached(method, conf):
             return estimate_poses(seq, method, None if work_dir is None else work_dir / f"poses_{method}.json", conf)
 
+        if c["rgb_cues"] not in ("auto", "always"):
+            raise ShowmeError(f"hybrid: unknown rgb_cues setting '{c['rgb_cues']}'", None, "use auto or always")
         if c["depth"] not in ("auto", "on", "off"):
             raise ShowmeError(f"hybrid: unknown depth setting '{c['depth']}'", None, "use auto, on or off")
         use_depth = c["depth"] == "on" or (c["depth"] == "auto" and seq.has_depth)
         if use_depth and not seq.has_depth:
             raise ShowmeError("hybrid: depth=on but the sequence has no depth", seq.path,
                               "give the depth (--depth-root) or use --set depth=off")
-        sfm, sfm_path = cached("sfm", {**common, **c["sfm"]})
-        hand = cached("hand-smooth", hand_conf)[0].poses
-        # the models are placed with the frames where the hand was really seen (not gap-filled ones)
-        seen_pf = cached("hand-fixed", hand_conf)[0]
-        seen = seen_pf.poses
         odo = None
         if use_depth:
             odo = self._odometry(seq, work_dir)
@@ -194,16 +192,36 @@ class Hybrid(PoseMethod):
                 logger.warning("%s [hybrid]: the RGB-D odometry registered %d frame(s); going on without it",
                                seq.seq_id, odo.info["registered"])
                 odo = None
+        sources = c["ba_sources"]
+        if sources == "auto":  # measured: without the odometry the adjustment of SfM + hand lowered the
+            sources = ["odometry"] if odo is not None else []  # quality; with it, SfM and hand pulled it off
+        sources = list(sources) if c["joint_ba"] else []
+        frames = seq.frame_ids
+        # SfM and the hand fill the odometry's gaps: with none to fill and neither in the adjustment,
+        # they are not run (minutes per sequence) unless rgb_cues=always
+        rgb_cues = (c["rgb_cues"] == "always" or odo is None or any(odo.track.get(f) is None for f in frames)
+                    or bool({"sfm", "hand"} & set(sources)))
+        if rgb_cues:
+            sfm, sfm_path = cached("sfm", {**common, **c["sfm"]})
+            hand = cached("hand-smooth", hand_conf)[0].poses
+            # the models are placed with the frames where the hand was really seen (not gap-filled ones)
+            seen_pf = cached("hand-fixed", hand_conf)[0]
+            seen = seen_pf.poses
+        else:
+            sfm = sfm_path = seen_pf = None
+            hand, seen = {}, {}
+            logger.info("%s [hybrid]: the RGB-D odometry registered every frame; SfM and the hand are not needed",
+                        seq.seq_id)
         reference = odo.track if odo is not None else seen
-        models = [{f: T for f, T in sfm.poses.items() if T is not None}]
-        models += [{f: np.asarray(T) for f, T in m.items()} for m in sfm.info.get("other_models", [])]
-        centres = list(sfm.info.get("object_centres") or []) + [None] * len(models)
-        depth_scales = list(sfm.info.get("depth_scales") or []) + [None] * len(models)
+        sfm_info = sfm.info if sfm is not None else {}
+        models = [{f: T for f, T in sfm.poses.items() if T is not None}] if sfm is not None else []
+        models += [{f: np.asarray(T) for f, T in m.items()} for m in sfm_info.get("other_models", [])]
+        centres = list(sfm_info.get("object_centres") or []) + [None] * len(models)
+        depth_scales = list(sfm_info.get("depth_scales") or []) + [None] * len(models)
         if c["scale_from"] == "hand":
             depth_scales = [None] * len(depth_scales)
         placed, used, sims, metric = self._place_models(models, reference, centres, depth_scales,
                                                         backbone_free=odo is None)
-        frames = seq.frame_ids
         if odo is not None:
             # the odometry is the backbone; SfM and then the hand (both placed in its frame) fill its gaps
             out = {f: odo.track.get(f) for f in frames}
@@ -211,8 +229,7 @@ class Hybrid(PoseMethod):
             for f in frames:
                 if out[f] is None and f in placed:
                     out[f] = placed[f]
-            hand_in_ref = self._hand_in(reference=out, hand=hand)
-            n_gap = self._fill_gaps(out, hand_in_ref, frames)
+            n_gap = self._fill_gaps(out, self._hand_in(reference=out, hand=hand), frames) if rgb_cues else 0
         else:
             out = {f: placed.get(f) for f in frames}
             n_sfm = len(placed)
@@ -223,18 +240,15 @@ class Hybrid(PoseMethod):
                     "%d outliers", seq.seq_id, "RGB-D odometry backbone" if odo is not None else "SfM backbone",
                     len(used), n_sfm, n_gap, n_out)
         info = {"backbone": "rgbd-odometry" if odo is not None else "sfm", "models_used": used,
-                "sfm_frames": n_sfm, "hand_frames": n_gap, "sfm_model_sizes": sfm.info.get("model_sizes", []),
-                "sfm_failure": sfm.info.get("failure"), "outliers_rejected": n_out,
+                "sfm_frames": n_sfm, "hand_frames": n_gap, "sfm_model_sizes": sfm_info.get("model_sizes", []),
+                "sfm_failure": sfm_info.get("failure"), "outliers_rejected": n_out, "rgb_cues_run": rgb_cues,
                 "odometry": None if odo is None else odo.info}
-        sources = c["ba_sources"]
-        if sources == "auto":  # measured: without the odometry the adjustment of SfM + hand lowered the
-            sources = ["odometry"] if odo is not None else []  # quality; with it, SfM and hand pulled it off
-        if c["joint_ba"] and sources and metric and all(smoothed.get(f) is not None for f in frames):
-            tracks_file = sfm.info.get("tracks_file")
+        if sources and metric and all(smoothed.get(f) is not None for f in frames):
+            tracks_file = sfm_info.get("tracks_file")
             tracks = None
             if tracks_file and (sfm_path.parent / tracks_file).is_file():
                 tracks = load_tracks(sfm_path.parent / tracks_file)
-            shape = None if odo is not None else seen_pf.info.get("hand_shape")
+            shape = None if odo is not None or seen_pf is None else seen_pf.info.get("hand_shape")
             smoothed, info["joint_ba"] = self._joint_ba(seq, smoothed, sims, tracks, shape, odo, hand_conf, work_dir,
                                                         set(sources))
         return PosesFile(seq.seq_id, self.name, smoothed, metric, settings={"method": self.name, **c}, info=info)
@@ -242,14 +256,11 @@ class Hybrid(PoseMethod):
     def _odometry(self, seq: Sequence, work_dir):
         """The RGB-D odometry, cached in ``work_dir`` (``odometry_<hash>.npz``, keyed by the sequence's
         frames and the mask and odometry settings)."""
-        import hashlib
-        import json
-
         c = self.conf
         cfg = OdometryConfig(**c["odometry"])
         key = {"seq": seq.seq_id, "frames": seq.frame_ids, "masks": c["masks"], "sleeve": c["sleeve_rgb"],
                "odometry": cfg.to_dict()}
-        digest = hashlib.sha1(json.dumps(key, sort_keys=True, default=str).encode()).hexdigest()[:12]
+        digest = settings_digest(key, 12)
         cache = None if work_dir is None else Path(work_dir) / f"odometry_{digest}.npz"
         if cache is not None and cache.is_file():
             try:

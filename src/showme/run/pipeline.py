@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from showme.errors import ShowmeError
+from showme.hashing import settings_digest
 from showme.log import logger
 
 DEFAULT_HFOV_DEG = 70.0
@@ -60,9 +61,7 @@ def _say(msg: str) -> None:
 def stage_key(previous: str, **settings) -> str:
     """The key of a stage: a hash of the previous stage's key and this stage's own settings, so a change
     anywhere upstream redoes every stage after it."""
-    import hashlib
-
-    return hashlib.sha1(json.dumps([previous, settings], sort_keys=True, default=str).encode()).hexdigest()[:16]
+    return settings_digest([previous, settings], 16)
 
 
 class RunRecord:
