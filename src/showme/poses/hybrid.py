@@ -7,7 +7,9 @@ forces the RGB-only route):
    registered frame to keyframe, plus loop closures) is the backbone: metric, and it does not care
    whether the object has texture.
 2. ``sfm``'s models (all of them) and then the hand (``hand-smooth``) are placed in its frame and
-   fill the frames it could not register (a frame without depth, an empty mask).
+   fill the frames it could not register (a frame without depth, an empty mask). They are run only
+   when there are such frames or the refinement uses them (``rgb_cues: auto``); ``always`` runs them
+   regardless (their placement is then in the poses file's ``info``).
 3. A light robust smoothing, then the joint refinement: a pose graph over the odometry's links and
    loop closures with a smooth-motion prior (:mod:`showme.poses.joint_ba`).
 
