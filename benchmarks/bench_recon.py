@@ -69,6 +69,18 @@ def rotation_error(poses, seq, metric_scale):
     return evaluate_rigid(poses, seq.gt_poses(), metric_scale=metric_scale)["rot_err_deg"]
 
 
+def view_spread_deg(seq) -> float:
+    """The largest angle (degrees) between a camera's direction from the scan's centre and the mean
+    direction, over the GT poses: near 180 when the object is seen from every side, small when one
+    side is never seen (no silhouette can carve it)."""
+    verts = np.asarray(seq.ho_mesh().vertices)
+    centre = 0.5 * (verts.min(0) + verts.max(0))
+    dirs = np.array([np.linalg.inv(T)[:3, 3] - centre for T in seq.gt_poses().values() if T is not None])
+    dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+    mean = dirs.mean(0) / np.linalg.norm(dirs.mean(0))
+    return float(np.degrees(np.arccos(np.clip(dirs @ mean, -1, 1))).max())
+
+
 def synthetic(args) -> dict:
     from showme.data import open_dataset
     from showme.data.poses_file import read_poses
@@ -88,6 +100,8 @@ def synthetic(args) -> dict:
         if source == "gt" and "sdf" in methods:
             names.append("sdf-fixed")  # exact poses need no refinement
         for seq in seqs:
+            print(f"  {seq.seq_id} {seq.meta.get('object')}: views within {view_spread_deg(seq):.0f} deg of their "
+                  f"mean direction", flush=True)
             if source == "gt":
                 poses, masks, est = seq.gt_poses_file(), "sequence", None
             else:
