@@ -91,6 +91,9 @@ def synthetic(args) -> dict:
     if args.sequences != "all":
         keep = set(args.sequences.split(","))
         seqs = [s for s in seqs if s.seq_id in keep]
+    for seq in seqs:  # once per sequence, not once per pose source
+        print(f"  {seq.seq_id} {seq.meta.get('object')}: views within {view_spread_deg(seq):.0f} deg of their "
+              f"mean direction", flush=True)
     out_dir = Path(args.out)
     methods = args.methods.split(",")
     results = defaultdict(dict)  # (source, method) -> seq -> record
@@ -100,8 +103,6 @@ def synthetic(args) -> dict:
         if source == "gt" and "sdf" in methods:
             names.append("sdf-fixed")  # exact poses need no refinement
         for seq in seqs:
-            print(f"  {seq.seq_id} {seq.meta.get('object')}: views within {view_spread_deg(seq):.0f} deg of their "
-                  f"mean direction", flush=True)
             if source == "gt":
                 poses, masks, est = seq.gt_poses_file(), "sequence", None
             else:

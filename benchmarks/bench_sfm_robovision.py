@@ -22,14 +22,13 @@ import time
 from pathlib import Path
 
 
-def confirmed_matches(kd, seq, fids, i, j, ratio=0.8):
+def confirmed_matches(kd, seq, poses, fids, i, j, ratio=0.8):
     """``{keypoint of view i: keypoint of view j}`` for the ratio-test matches within 2 px (Sampson) of
     the calibration's epipolar geometry."""
     import cv2
     import numpy as np
 
-    P = seq.gt_poses()
-    T = P[fids[j]] @ np.linalg.inv(P[fids[i]])
+    T = poses[fids[j]] @ np.linalg.inv(poses[fids[i]])
     t = T[:3, 3]
     E = np.array([[0, -t[2], t[1]], [t[2], 0, -t[0]], [-t[1], t[0], 0]]) @ T[:3, :3]
     F = np.linalg.inv(seq.intrinsics(fids[j]).K).T @ E @ np.linalg.inv(seq.intrinsics(fids[i]).K)
@@ -68,12 +67,13 @@ def track_diagnostic(data_dir) -> None:
                         k.angle = 0.0
                 kps, desc = sift.compute(g, kps)
                 kd.append((np.float32([k.pt for k in kps]), desc))
-            n = len(fids)
-            pairs = [len(confirmed_matches(kd, seq, fids, i, (i + 1) % n)) for i in range(n)]
-            triplets = []
-            for i in range(n):
-                j, k = (i + 1) % n, (i + 2) % n
-                triplets.append(len(set(confirmed_matches(kd, seq, fids, j, i)) & set(confirmed_matches(kd, seq, fids, j, k))))
+            n, poses = len(fids), seq.gt_poses()
+            # each neighbour pair once in each direction: i -> i+1 and i+1 -> i
+            ahead = [confirmed_matches(kd, seq, poses, fids, i, (i + 1) % n) for i in range(n)]
+            behind = [confirmed_matches(kd, seq, poses, fids, (i + 1) % n, i) for i in range(n)]
+            pairs = [len(m) for m in ahead]
+            # tracks i, i+1, i+2: keypoints of the middle view matched back to i and on to i+2
+            triplets = [len(set(behind[i]) & set(ahead[(i + 1) % n])) for i in range(n)]
             print(f"{scene.name:22s} {'upright' if upright else 'rotation-invariant':18s} pairs "
                   f"{sum(pairs):5d} (min {min(pairs):3d})  three-view tracks {sum(triplets):4d} "
                   f"(min {min(triplets):2d} at views {int(np.argmin(triplets)) + 1}-{int(np.argmin(triplets)) + 3})",
