@@ -7,6 +7,16 @@ from showme.recon.base import get_method
 
 from .conftest import RADIUS, box_surface_distance
 
+def relative_rotation_error(P, truth) -> float:
+    """Median rotation error (degrees) of poses ``P`` relative to the first view (which removes the
+    shared gauge), against ``truth``."""
+    from showme.geometry.rotations import geodesic_distance
+
+    return float(np.degrees(np.median([geodesic_distance(P[i][:3, :3] @ P[0][:3, :3].T,
+                                                         truth[i][:3, :3] @ truth[0][:3, :3].T)
+                                       for i in range(1, len(P))])))
+
+
 FAST = {"stages": [[48, 120, 1.0], [64, 120, 0.0]], "rays": 1024, "log_every": 1000}
 
 
@@ -27,7 +37,7 @@ def test_optimised_methods_reconstruct_a_box(box_views, method):
 
 
 def test_sdf_pose_refinement_reduces_a_rotation_error(sphere_views, box_views):
-    from showme.geometry.rotations import geodesic_distance, rotvec_to_matrix
+    from showme.geometry.rotations import rotvec_to_matrix
     from showme.recon.views import View, ViewSet
 
     rng = np.random.default_rng(0)
@@ -37,16 +47,31 @@ def test_sdf_pose_refinement_reduces_a_rotation_error(sphere_views, box_views):
         T[:3, :3] = rotvec_to_matrix(rng.normal(size=3) * np.radians(1.5)) @ T[:3, :3]
         noisy.append(View(v.fid, v.K, T, v.classes, v.rgb))
         truth.append(v.cam_from_obj)
-    conf = dict(FAST, refine_poses=True, lr_pose=2e-3, stages=[[48, 200, 1.0], [64, 200, 0.0]])
+    conf = dict(FAST, refine_poses=True, lr_pose=2e-3, pose_knot_frames=1, stages=[[48, 200, 1.0], [64, 200, 0.0]])
     res = get_method("sdf", conf).reconstruct(ViewSet("box", noisy), None)
+    before = relative_rotation_error([v.cam_from_obj for v in noisy], truth)
+    after = relative_rotation_error([res.refined_poses[v.fid] for v in noisy], truth)
+    assert after < 0.8 * before
 
-    def err(P):
-        # relative rotations to the first view remove the shared gauge
-        return np.degrees(np.median([geodesic_distance(P[i][:3, :3] @ P[0][:3, :3].T,
-                                                       truth[i][:3, :3] @ truth[0][:3, :3].T)
-                                     for i in range(1, len(P))]))
-    before = err([v.cam_from_obj for v in noisy])
-    after = err([res.refined_poses[v.fid] for v in noisy])
+
+def test_sdf_pose_refinement_on_time_knots_reduces_a_smooth_drift(box_views):
+    """Stage-1 errors are drift: a correction piecewise linear in the frame order (a knot every 4 views)
+    undoes a smooth rotation drift of up to 2 degrees."""
+    from showme.geometry.rotations import rotvec_to_matrix
+    from showme.recon.views import View, ViewSet
+
+    axis = np.array([0.3, -0.8, 0.5]) / np.linalg.norm([0.3, -0.8, 0.5])
+    n = len(box_views.views)
+    noisy, truth = [], []
+    for i, v in enumerate(box_views.views):
+        T = v.cam_from_obj.copy()
+        T[:3, :3] = T[:3, :3] @ rotvec_to_matrix(axis * np.radians(2.0) * np.sin(np.pi * i / (n - 1)))
+        noisy.append(View(v.fid, v.K, T, v.classes, v.rgb))
+        truth.append(v.cam_from_obj)
+    conf = dict(FAST, refine_poses=True, lr_pose=2e-3, pose_knot_frames=4, stages=[[48, 200, 1.0], [64, 200, 0.0]])
+    res = get_method("sdf", conf).reconstruct(ViewSet("box", noisy), None)
+    before = relative_rotation_error([v.cam_from_obj for v in noisy], truth)
+    after = relative_rotation_error([res.refined_poses[v.fid] for v in noisy], truth)
     assert after < 0.8 * before
 
 

@@ -31,6 +31,7 @@ import numpy as np
 
 from showme.annotate.voxel_scan import VoxelScan
 from showme.log import logger
+from showme.recon.shading import sh_shading
 
 
 @dataclass
@@ -220,16 +221,6 @@ class _Problem:
         trans = torch.cumprod(torch.cat([torch.ones_like(alpha[:, :1]), 1 - alpha[:, :-1] + 1e-7], 1), 1)
         w = alpha * trans
         return (w[..., None] * col).sum(1)
-
-
-def sh_shading(n, coeffs):
-    """Order-2 real spherical-harmonics irradiance ``...`` of unit normals ``...x3`` (camera frame) with
-    9 ``coeffs`` (``[1, 0, ...]`` = no shading)."""
-    import torch
-
-    x, y, z = n[..., 0], n[..., 1], n[..., 2]
-    basis = torch.stack([torch.ones_like(x), y, z, x, x * y, y * z, 3 * z * z - 1, x * z, x * x - y * y], -1)
-    return (basis * coeffs).sum(-1)
 
 
 def _laplacian_loss(problem, R, c):

@@ -13,7 +13,6 @@ image pyramid sharpened (Gaussian blur of the colour targets) stage by stage.
 from __future__ import annotations
 
 from showme.recon.base import register
-from showme.recon.grid import sh_colour
 from showme.recon.optimise import Batch, GridSurfaceMethod
 
 
@@ -45,7 +44,7 @@ class FastDiffRendering(GridSurfaceMethod):
             nd = (n * d[sel]).sum(-1)
             nd = torch.where(nd.abs() < 0.1, torch.full_like(nd, -0.1), nd)
             x = x0 - d[sel] * ((q["sdf"] - q["sdf"].detach()) / nd)[:, None]
-            col = sh_colour(self.grid.query(x, with_colour=True)["sh"], d[sel])
+            col = self.colour_at(x, d[sel], b.R[sel])
             losses["rgb"] = (col - target[sel]).abs().mean()
         else:
             losses["rgb"] = torch.zeros((), device=o.device)

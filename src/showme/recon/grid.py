@@ -74,9 +74,10 @@ def corner_indices(lat: Lattice, x):
 
 
 class FieldGrid:
-    """An SDF table (``N x 1``) and an SH-colour table (``N x 12``, degree 1, RGB) on one lattice."""
+    """An SDF table (``N x 1``) and a colour table (``N x colour_dim``) on one lattice: ``12`` for a
+    degree-1 SH colour of the view direction (RGB-major, :func:`sh_colour`), ``3`` for albedo logits."""
 
-    def __init__(self, lat: Lattice, sdf_init, device, colour: bool = True):
+    def __init__(self, lat: Lattice, sdf_init, device, colour: bool = True, colour_dim: int = 12):
         import torch
 
         self.lat = lat
@@ -87,12 +88,12 @@ class FieldGrid:
             self.sdf.weight.copy_(sdf_init.to(device))
         self.colour = None
         if colour:
-            self.colour = torch.nn.Embedding(lat.count, 12, sparse=True).to(device)
+            self.colour = torch.nn.Embedding(lat.count, int(colour_dim), sparse=True).to(device)
             with torch.no_grad():
                 self.colour.weight.zero_()
 
     def query(self, x, with_grad: bool = False, with_colour: bool = False):
-        """``Mx3`` points -> dict with ``sdf`` (M), ``grad`` (Mx3, when asked), ``sh`` (Mx12), ``inside`` (M)."""
+        """``Mx3`` points -> dict with ``sdf`` (M), ``grad`` (Mx3, when asked), ``sh`` (M x colour_dim), ``inside`` (M)."""
         flat, w, g, inside = corner_indices(self.lat, x)
         vals = self.sdf(flat)[..., 0]  # M,8
         out = {"sdf": (vals * w).sum(-1), "inside": inside}
@@ -131,7 +132,8 @@ class FieldGrid:
                 sdf.append(q["sdf"])
                 if "sh" in q:
                     cols.append(q["sh"])
-        new = FieldGrid(lat, torch.cat(sdf), self.device, colour=self.colour is not None)
+        new = FieldGrid(lat, torch.cat(sdf), self.device, colour=self.colour is not None,
+                        colour_dim=self.colour.weight.shape[1] if self.colour is not None else 12)
         if cols:
             with torch.no_grad():
                 new.colour.weight.copy_(torch.cat(cols))

@@ -14,10 +14,12 @@ import numpy as np
 
 from showme.log import logger
 from showme.recon.base import ReconMethod, ReconResult
-from showme.recon.grid import FieldGrid, Lattice, eikonal_smoothness
+from showme.recon.grid import FieldGrid, Lattice, eikonal_smoothness, sh_colour
+from showme.recon.hull_alpha import select_alpha
 from showme.recon.mesh_extract import field_to_mesh
 from showme.recon.pose_refine import PoseCorrections
 from showme.recon.rays import RaySampler, box_intersection, pixel_rays
+from showme.recon.shading import sh_shading, unshaded_coeffs
 from showme.recon.silhouettes import SilhouetteStack
 from showme.recon.views import ViewSet
 from showme.recon.vh import VisualHull, find_box, robust_hull_field
@@ -47,6 +49,18 @@ def march_to_surface(grid: FieldGrid, o, d, near, far, samples: int):
     return hit, t_hit, t_min
 
 
+def redistance(field: np.ndarray, voxel: float, band_voxels: float = 4.0) -> np.ndarray:
+    """A distance-like ``IxJxK`` field (any positive scale, e.g. the hull's kth silhouette distance) made
+    closer to a signed distance: ``f / |grad f|`` (first-order distance to the zero level) within
+    ``band_voxels`` of it, clipped to +-``band_voxels`` voxels beyond. Signs, hence the surface's
+    topology and cell crossings, are kept."""
+    f = np.asarray(field, dtype=np.float64)
+    g = np.linalg.norm(np.stack(np.gradient(f, voxel)), axis=0)
+    band = band_voxels * voxel
+    d = np.where(g > 0.05, f / np.maximum(g, 0.05), np.sign(f) * band)
+    return np.clip(d, -band, band).astype(np.float32)
+
+
 class Batch:
     """One batch of rays that enter the box: origins/directions (object frame), box entry/exit, targets,
     view ids, and the coarse march's ``hit`` / ``t_hit`` / ``t_min`` (:func:`march_to_surface`)."""
@@ -62,10 +76,20 @@ class GridSurfaceMethod(ReconMethod):
     ``rays``: rays per batch; ``coarse_samples``: steps of the coarse march;
     ``lr_sdf`` (in voxels per step), ``lr_colour``;
     ``w_eikonal``, ``w_smooth``; ``alpha_init``: the visual hull's alpha for the
-    initial surface as a fraction of the views; ``refine_poses``, ``lr_pose`` (cosine-decayed),
+    initial surface as a fraction of the views, or ``"auto"`` (the tolerance whose hull best reprojects
+    onto the masks, :mod:`showme.recon.hull_alpha`); ``refine_poses``, ``lr_pose`` (cosine-decayed),
     ``views_per_batch`` (rays of a batch come from that many views when poses are refined),
     ``pose_stages`` (stages that refine the poses; ``None``: all but the last), ``w_pose_prior``;
     ``seed``; ``device``.
+
+    Optional keys (absent: the value in brackets), set by ``sdf``: ``init_redistance`` [False]: the
+    initial hull field made a first-order signed distance (:func:`redistance`) instead of clipped;
+    ``colour_model`` [``view_sh``]: ``view_sh`` (a degree-1 SH colour of the view direction per
+    point) or ``shaded`` (an albedo per point times one irradiance of the camera-frame normal shared
+    by all frames, :mod:`showme.recon.shading`; learning rate ``lr_shading`` [0.01]; with
+    ``shading_normal_grad`` [True] the colour loss also reaches the SDF through the normals);
+    ``pose_knot_frames`` [1]: 1, a pose correction per view; k > 1, a correction piecewise linear in
+    the frame order with a knot every k views (:mod:`showme.recon.pose_refine`).
     """
 
     needs_rgb = True
@@ -102,19 +126,32 @@ class GridSurfaceMethod(ReconMethod):
         self.lo, self.hi = find_box(stack, views, alpha, beta)
         self.size = float(np.max(self.hi - self.lo))
         res0 = int(self.conf["stages"][0][0])
-        hull = robust_hull_field(stack, self.lo, self.hi, res0, min(32, res0),
-                                 int(len(views) * self.conf["alpha_init"]), beta)
+        if self.conf["alpha_init"] == "auto":
+            alpha0, self.alpha_scores = select_alpha(stack, views, self.lo, self.hi, beta)
+        else:
+            alpha0, self.alpha_scores = int(len(views) * float(self.conf["alpha_init"])), None
+        hull = robust_hull_field(stack, self.lo, self.hi, res0, min(32, res0), alpha0, beta)
+        self.alpha0 = alpha0
         del stack
         lat = Lattice(tuple(hull.lo.tolist()), hull.voxel, tuple(hull.values.shape))
-        init = np.clip(-hull.values, -4 * hull.voxel, 4 * hull.voxel)  # positive outside
-        self.grid = FieldGrid(lat, torch.from_numpy(init), self.device)
+        if self.conf.get("init_redistance", False):
+            init = redistance(-hull.values, hull.voxel, band_voxels=4.0)  # positive outside
+        else:
+            init = np.clip(-hull.values, -4 * hull.voxel, 4 * hull.voxel)
+        model = self.conf.get("colour_model", "view_sh")
+        if model not in ("view_sh", "shaded"):
+            raise ValueError(f"colour_model must be view_sh or shaded, not {model!r}")
+        shaded = model == "shaded"
+        self.grid = FieldGrid(lat, torch.from_numpy(init), self.device, colour_dim=3 if shaded else 12)
+        self.shading = unshaded_coeffs(self.device).requires_grad_(shaded)
         self.sampler = RaySampler(views.views, seed=int(self.conf["seed"]),
                                   views_per_batch=self.conf["views_per_batch"] if self.conf["refine_poses"] else None)
         self.images = torch.from_numpy(np.stack([v.rgb for v in views.views])).to(self.device)  # V,H,W,3 uint8
         self.classes = torch.from_numpy(np.stack([v.classes for v in views.views])).to(self.device)
         self.K = torch.from_numpy(views.intrinsics()).float().to(self.device)
         self.poses = PoseCorrections(views.poses(), self.device, enabled=bool(self.conf["refine_poses"]),
-                                     centre=(self.lo + self.hi) / 2, scale=self.size)
+                                     centre=(self.lo + self.hi) / 2, scale=self.size,
+                                     knot_spacing=int(self.conf.get("pose_knot_frames", 1)))
         self.targets = self.images
         self.extra_setup()
 
@@ -146,12 +183,25 @@ class GridSurfaceMethod(ReconMethod):
         o, d = pixel_rays(self.K[vi], R, t, uv)
         near, far = box_intersection(o, d, self.grid.lat.lo, self.grid.lat.hi)
         keep = far > near + 1e-6  # rays that miss the box carry no information
-        vi, u, v, o, d, near, far = vi[keep], u[keep], v[keep], o[keep], d[keep], near[keep], far[keep]
+        vi, u, v, o, d, near, far, R = vi[keep], u[keep], v[keep], o[keep], d[keep], near[keep], far[keep], R[keep]
         rgb = self.targets[vi, v, u].float() / 255.0
         cls = self.classes[vi, v, u]
         hit, t_hit, t_min = march_to_surface(self.grid, o, d, near, far, int(self.conf["coarse_samples"]))
-        return Batch(o=o, d=d, near=near, far=far, rgb=rgb, mask=(cls > 0).float(), cls=cls, view=vi,
+        return Batch(o=o, d=d, R=R, near=near, far=far, rgb=rgb, mask=(cls > 0).float(), cls=cls, view=vi,
                      hit=hit, t_hit=t_hit, t_min=t_min)
+
+    def colour_at(self, x, d, R):
+        """``Mx3`` colours (0..1) of points ``x`` (``Mx3``, object frame) seen along unit ``d`` (``Mx3``) by
+        cameras of rotation ``R`` (``Mx3x3``, cam_from_obj), under the ``colour_model``."""
+        import torch
+
+        if self.conf.get("colour_model", "view_sh") != "shaded":
+            return sh_colour(self.grid.query(x, with_colour=True)["sh"], d)
+        q = self.grid.query(x, with_grad=True, with_colour=True)
+        n = q["grad"] if self.conf.get("shading_normal_grad", True) else q["grad"].detach()
+        n = n / n.norm(dim=-1, keepdim=True).clamp_min(1e-6)
+        n_cam = (R @ n[..., None])[..., 0]
+        return torch.sigmoid(q["sh"]) * sh_shading(n_cam, self.shading).clamp_min(0)[:, None]
 
     # ------------------------------------------------------------------ loop
     def render_loss(self, b: Batch, progress: float) -> dict:  # pragma: no cover - abstract
@@ -179,30 +229,34 @@ class GridSurfaceMethod(ReconMethod):
                     {"params": [self.grid.sdf.weight], "lr": self.conf["lr_sdf"] * vox},
                     {"params": [self.grid.colour.weight], "lr": self.conf["lr_colour"]}])
                 refine_now = self.poses.enabled and si < pose_stages
-                groups = ([{"params": self.poses.parameters(), "lr": self.conf["lr_pose"], "pose": True}]
-                          if refine_now else [])
-                groups += self.extra_parameter_groups()
+                opt_pose = self.poses.optimizer(self.conf["lr_pose"]) if refine_now else None
+                groups = self.extra_parameter_groups()
+                if self.shading.requires_grad:
+                    groups.append({"params": [self.shading], "lr": self.conf.get("lr_shading", 0.01)})
                 opt_dense = torch.optim.Adam(groups) if groups else None
                 logger.info("%s: %s stage %d/%d: %s lattice, %d iterations, blur %.1f px", views.sequence,
                             self.name, si + 1, len(stages), "x".join(map(str, self.grid.lat.dims)), iters, blur)
                 for it in range(int(iters)):
                     progress = done / max(total, 1)
                     if refine_now:  # cosine decay over the pose-refining stages (BARF-like schedule)
-                        for g in opt_dense.param_groups:
-                            if g.get("pose"):
-                                g["lr"] = self.conf["lr_pose"] * 0.5 * (1 + math.cos(math.pi * done / pose_iters))
+                        for g in opt_pose.param_groups:
+                            g["lr"] = self.conf["lr_pose"] * 0.5 * (1 + math.cos(math.pi * min(done, pose_iters) / pose_iters))
                     b = self.batch(progress)
                     losses = self.render_loss(b, progress)
                     eik, lap = eikonal_smoothness(self.grid, int(self.conf["rays"]), gen)
                     loss = (sum(losses.values()) + self.conf["w_eikonal"] * eik + self.conf["w_smooth"] * lap
-                            + self.conf["w_pose_prior"] * self.poses.prior())
-                    opt.zero_grad(set_to_none=True)
-                    if opt_dense:
-                        opt_dense.zero_grad(set_to_none=True)
+                            + self.conf["w_pose_prior"] * self.poses.prior(b.view))
+                    for o in (opt, opt_dense, opt_pose):
+                        if o is not None:
+                            o.zero_grad(set_to_none=True)
+                    for p in self.poses.parameters():  # frozen stages: no gradient piles up
+                        p.grad = None
                     loss.backward()
-                    opt.step()
-                    if opt_dense:
-                        opt_dense.step()
+                    for o in (opt, opt_dense, opt_pose):
+                        if o is not None:
+                            o.step()
+                    if opt_pose is not None:
+                        self.poses.remove_gauge()
                     done += 1
                     if it % int(self.conf["log_every"]) == 0 or it == iters - 1:
                         row = {k: round(float(v.detach()), 5) for k, v in losses.items()}
@@ -217,6 +271,7 @@ class GridSurfaceMethod(ReconMethod):
         mesh = field_to_mesh(-self.grid.sdf_volume(), np.asarray(self.grid.lat.lo), self.grid.lat.voxel)
         refined = None
         info = {"iterations": done, "box": [self.lo.tolist(), self.hi.tolist()], "history": history,
+                "alpha_init_views": self.alpha0, "alpha_iou": self.alpha_scores,
                 "seconds_optimising": round(time.time() - t0, 2)}
         if self.poses.enabled:
             P = self.poses.refined()

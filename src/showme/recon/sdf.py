@@ -1,13 +1,24 @@
 """``sdf``: an implicit surface by NeuS-style volume rendering of a grid SDF and colour, in the spirit of HHOR.
 
+It starts from a visual hull computed at the final resolution, with the
+tolerance whose silhouettes best match the masks (``alpha_init="auto"``: strict
+for exact masks, a few views' disagreement allowed for estimated ones)
+(redistanced, so that the eikonal term does not move it), and optimises one
+fine stage: a coarse stage would blur the hull that exact silhouettes give.
+Colour is an albedo per point times one order-2 SH irradiance of the
+camera-frame normal shared by all frames (``colour_model="shaded"``,
+:mod:`showme.recon.shading`), since the camera and the lights are static
+while the hand-object turns; the colour loss then also shapes the normals.
+
 Per ray: a coarse pass (no gradients) over the box finds the first surface
-crossing (or the closest approach); 32 sections around it are rendered with
+crossing (or the closest approach); ``fine_samples`` sections within ``window_voxels`` of it are rendered with
 NeuS's unbiased opacity ``alpha_i = max((Phi(s f_i) - Phi(s f_i+1)) / Phi(s f_i), 0)``
 (``Phi`` the logistic, ``s`` learned). Losses: L1 colour on hand-object
 rays, binary cross-entropy between accumulated opacity and the mask, eikonal
 and smoothness on the grid. Rays are drawn background/hand/object from
 35/35/30% to 10/10/80% over training, and the camera poses are refined with
-the surface (per-view corrections, see :mod:`showme.recon.pose_refine`).
+the surface (corrections piecewise linear in the frame order, a knot every
+``pose_knot_frames`` views, since stage-1 errors are drift; see :mod:`showme.recon.pose_refine`).
 The refined poses are written beside the mesh.
 """
 
@@ -16,7 +27,6 @@ from __future__ import annotations
 import math
 
 from showme.recon.base import register
-from showme.recon.grid import sh_colour
 from showme.recon.optimise import Batch, GridSurfaceMethod
 
 
@@ -25,13 +35,20 @@ class NeuSGrid(GridSurfaceMethod):
     name = "sdf"
     default_conf = {
         **GridSurfaceMethod.common_conf,
-        "stages": [[64, 400, 0.0], [128, 600, 0.0], [192, 600, 0.0]],
+        "stages": [[192, 1000, 0.0]],
+        "colour_model": "shaded",
+        "lr_shading": 0.01,
+        "shading_normal_grad": True,
+        "init_redistance": True,
+        "alpha_init": "auto",
         "rays": 1024,
         "fine_samples": 16,
         "window_voxels": 4.0,
         "lr_sharpness": 0.02,
         "w_mask": 0.5,
         "refine_poses": True,
+        "lr_pose": 3e-5,
+        "pose_knot_frames": 10,
     }
 
     def extra_setup(self) -> None:
@@ -42,6 +59,19 @@ class NeuSGrid(GridSurfaceMethod):
 
     def extra_parameter_groups(self) -> list:
         return [{"params": [self.log_s], "lr": self.conf["lr_sharpness"]}]
+
+    def _weights(self, o, d, te):
+        """NeuS weights ``MxS`` of the sections between the ``Mx(S+1)`` depths ``te`` along rays ``o + t d``,
+        and the sections' mid-points ``MxSx3``."""
+        import torch
+
+        M = len(o)
+        xe = o[:, None] + te[..., None] * d[:, None]
+        fe = self.grid.query(xe.reshape(-1, 3))["sdf"].reshape(M, te.shape[1])
+        cdf = torch.sigmoid(fe * self.log_s.exp())
+        alpha = ((cdf[:, :-1] - cdf[:, 1:]) / cdf[:, :-1].clamp_min(1e-6)).clamp(0, 1)
+        trans = torch.cumprod(torch.cat([torch.ones(M, 1, device=o.device), 1 - alpha + 1e-7], 1), 1)[:, :-1]
+        return alpha * trans, 0.5 * (xe[:, 1:] + xe[:, :-1])
 
     def render_loss(self, b: Batch, progress: float) -> dict:
         import torch
@@ -55,17 +85,10 @@ class NeuSGrid(GridSurfaceMethod):
             half = self.conf["window_voxels"] * self.grid.lat.voxel
             jitter = (torch.rand(M, 1, device=o.device) - 0.5) * (2 * half / n_f)
             te = t_mid[:, None] + torch.linspace(-half, half, n_f + 1, device=o.device)[None] + jitter
-        xe = o[:, None] + te[..., None] * d[:, None]
-        fe = self.grid.query(xe.reshape(-1, 3))["sdf"].reshape(M, n_f + 1)
-        xm = 0.5 * (xe[:, 1:] + xe[:, :-1])
+        w, xm = self._weights(o, d, te)
         dirs = d[:, None].expand(-1, n_f, -1).reshape(-1, 3)
-        sh = self.grid.query(xm.reshape(-1, 3), with_colour=True)["sh"]
-        col = sh_colour(sh, dirs).reshape(M, n_f, 3)
-        s = self.log_s.exp()
-        cdf = torch.sigmoid(fe * s)
-        alpha = ((cdf[:, :-1] - cdf[:, 1:]) / cdf[:, :-1].clamp_min(1e-6)).clamp(0, 1)
-        trans = torch.cumprod(torch.cat([torch.ones(M, 1, device=o.device), 1 - alpha + 1e-7], 1), 1)[:, :-1]
-        w = alpha * trans
+        rots = b.R[:, None].expand(-1, n_f, -1, -1).reshape(-1, 3, 3)
+        col = self.colour_at(xm.reshape(-1, 3), dirs, rots).reshape(M, n_f, 3)
         opacity = w.sum(1).clamp(1e-4, 1 - 1e-4)
         rgb = (w[..., None] * col).sum(1)
         mask = b.mask

@@ -1,0 +1,71 @@
+"""Choosing the visual hull's tolerance from the silhouettes themselves.
+
+With exact poses and masks the strict hull (alpha = 0) reprojects onto every
+mask exactly; any tolerance only makes it fatter. With estimated poses or
+masks, every view's errors cut into the strict hull, and a hull that lets a
+few views disagree reprojects better. :func:`select_alpha` computes the hull
+for a few tolerances on a coarse lattice, renders each one's silhouette in a
+sample of the views (its occupied cells projected and splatted) and keeps the
+tolerance whose silhouettes agree best with the masks (mean IoU).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from showme.log import logger
+
+DEFAULT_FRACTIONS = (0.0, 0.005, 0.01, 0.02, 0.04)
+
+
+def hull_silhouette_iou(inside: np.ndarray, lo: np.ndarray, voxel: float, views) -> float:
+    """Mean IoU between the masks of ``views`` and the silhouettes of the occupied lattice vertices
+    ``inside`` (``IxJxK`` bool at ``lo + voxel * ijk``), each vertex splatted as a square of the
+    size of a cell's footprint."""
+    pts = np.argwhere(inside) * voxel + np.asarray(lo)
+    if len(pts) == 0:
+        return 0.0
+    ious = []
+    for v in views:
+        mask = v.classes > 0
+        h, w = mask.shape
+        T = v.cam_from_obj
+        pc = pts @ T[:3, :3].T + T[:3, 3]
+        z = pc[:, 2]
+        ok = z > 1e-6
+        u = v.K[0, 0] * pc[ok, 0] / z[ok] + v.K[0, 2]
+        vv = v.K[1, 1] * pc[ok, 1] / z[ok] + v.K[1, 2]
+        r = max(0, int(np.ceil(0.5 * voxel * v.K[0, 0] / max(float(np.median(z[ok])), 1e-6))))
+        sil = np.zeros((h + 2 * r + 1, w + 2 * r + 1), bool)
+        ui = np.clip(np.round(u).astype(int), -r, w + r) + r
+        vi = np.clip(np.round(vv).astype(int), -r, h + r) + r
+        for du in range(-r, r + 1):  # the cell's footprint
+            for dv in range(-r, r + 1):
+                sil[np.clip(vi + dv, 0, h + 2 * r), np.clip(ui + du, 0, w + 2 * r)] = True
+        sil = sil[r:r + h, r:r + w]
+        union = (sil | mask).sum()
+        ious.append((sil & mask).sum() / union if union else 1.0)
+    return float(np.mean(ious))
+
+
+def select_alpha(stack, views, lo, hi, beta: int, fractions=DEFAULT_FRACTIONS, resolution: int = 96,
+                 sample_views: int = 24) -> tuple[int, dict]:
+    """The hull tolerance (a number of views) whose silhouettes best match the masks, and the IoU of
+    each candidate fraction of the views (``{fraction: iou}``)."""
+    from showme.recon.vh import robust_hull_field
+
+    n = len(views)
+    pick = np.linspace(0, n - 1, min(sample_views, n)).round().astype(int)
+    sample = [views.views[i] for i in pick]
+    scores, counts = {}, {}
+    for frac in fractions:
+        alpha = int(n * frac)
+        if alpha in counts.values():
+            continue
+        f = robust_hull_field(stack, lo, hi, resolution, min(32, resolution), alpha, beta)
+        scores[frac] = hull_silhouette_iou(f.values > 0, f.lo, f.voxel, sample)
+        counts[frac] = alpha
+    best = max(scores, key=lambda k: (round(scores[k], 4), -k))
+    logger.info("%s: hull tolerance %d views (%.1f%%), silhouette IoU %s", views.sequence, counts[best],
+                100 * best, " ".join(f"{100 * k:.1f}%:{v:.4f}" for k, v in scores.items()))
+    return counts[best], scores
