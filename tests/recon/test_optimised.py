@@ -17,6 +17,19 @@ def relative_rotation_error(P, truth) -> float:
                                        for i in range(1, len(P))])))
 
 
+def perturbed(views, rotate):
+    """Copies of ``views`` whose pose rotations are ``rotate(i, R)``, and the true ``4x4`` poses."""
+    from showme.recon.views import View
+
+    noisy, truth = [], []
+    for i, v in enumerate(views.views):
+        T = v.cam_from_obj.copy()
+        T[:3, :3] = rotate(i, T[:3, :3])
+        noisy.append(View(v.fid, v.K, T, v.classes, v.rgb))
+        truth.append(v.cam_from_obj)
+    return noisy, truth
+
+
 FAST = {"stages": [[48, 120, 1.0], [64, 120, 0.0]], "rays": 1024, "log_every": 1000}
 
 
@@ -38,15 +51,10 @@ def test_optimised_methods_reconstruct_a_box(box_views, method):
 
 def test_sdf_pose_refinement_reduces_a_rotation_error(sphere_views, box_views):
     from showme.geometry.rotations import rotvec_to_matrix
-    from showme.recon.views import View, ViewSet
+    from showme.recon.views import ViewSet
 
     rng = np.random.default_rng(0)
-    noisy, truth = [], []
-    for v in box_views.views:
-        T = v.cam_from_obj.copy()
-        T[:3, :3] = rotvec_to_matrix(rng.normal(size=3) * np.radians(1.5)) @ T[:3, :3]
-        noisy.append(View(v.fid, v.K, T, v.classes, v.rgb))
-        truth.append(v.cam_from_obj)
+    noisy, truth = perturbed(box_views, lambda i, R: rotvec_to_matrix(rng.normal(size=3) * np.radians(1.5)) @ R)
     conf = dict(FAST, refine_poses=True, lr_pose=2e-3, pose_knot_frames=1, stages=[[48, 200, 1.0], [64, 200, 0.0]])
     res = get_method("sdf", conf).reconstruct(ViewSet("box", noisy), None)
     before = relative_rotation_error([v.cam_from_obj for v in noisy], truth)
@@ -58,16 +66,12 @@ def test_sdf_pose_refinement_on_time_knots_reduces_a_smooth_drift(box_views):
     """Stage-1 errors are drift: a correction piecewise linear in the frame order (a knot every 4 views)
     undoes a smooth rotation drift of up to 2 degrees."""
     from showme.geometry.rotations import rotvec_to_matrix
-    from showme.recon.views import View, ViewSet
+    from showme.recon.views import ViewSet
 
     axis = np.array([0.3, -0.8, 0.5]) / np.linalg.norm([0.3, -0.8, 0.5])
     n = len(box_views.views)
-    noisy, truth = [], []
-    for i, v in enumerate(box_views.views):
-        T = v.cam_from_obj.copy()
-        T[:3, :3] = T[:3, :3] @ rotvec_to_matrix(axis * np.radians(2.0) * np.sin(np.pi * i / (n - 1)))
-        noisy.append(View(v.fid, v.K, T, v.classes, v.rgb))
-        truth.append(v.cam_from_obj)
+    drift = [rotvec_to_matrix(axis * np.radians(2.0) * np.sin(np.pi * i / (n - 1))) for i in range(n)]
+    noisy, truth = perturbed(box_views, lambda i, R: R @ drift[i])
     conf = dict(FAST, refine_poses=True, lr_pose=2e-3, pose_knot_frames=4, stages=[[48, 200, 1.0], [64, 200, 0.0]])
     res = get_method("sdf", conf).reconstruct(ViewSet("box", noisy), None)
     before = relative_rotation_error([v.cam_from_obj for v in noisy], truth)

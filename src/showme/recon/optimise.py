@@ -12,6 +12,7 @@ import time
 
 import numpy as np
 
+from showme.errors import ShowmeError
 from showme.log import logger
 from showme.recon.base import ReconMethod, ReconResult
 from showme.recon.grid import FieldGrid, Lattice, eikonal_smoothness, sh_colour
@@ -140,7 +141,8 @@ class GridSurfaceMethod(ReconMethod):
             init = np.clip(-hull.values, -4 * hull.voxel, 4 * hull.voxel)
         model = self.conf.get("colour_model", "view_sh")
         if model not in ("view_sh", "shaded"):
-            raise ValueError(f"colour_model must be view_sh or shaded, not {model!r}")
+            raise ShowmeError(f"colour_model must be view_sh or shaded, not {model!r}", None,
+                              "use --set colour_model=shaded or --set colour_model=view_sh")
         shaded = model == "shaded"
         self.grid = FieldGrid(lat, torch.from_numpy(init), self.device, colour_dim=3 if shaded else 12)
         self.shading = unshaded_coeffs(self.device).requires_grad_(shaded)
