@@ -12,7 +12,10 @@ tolerance whose silhouettes agree best with the masks (mean IoU).
 from __future__ import annotations
 
 import numpy as np
+from scipy import ndimage
 
+from showme.geometry.camera import project
+from showme.geometry.transforms import transform_points
 from showme.log import logger
 
 DEFAULT_FRACTIONS = (0.0, 0.005, 0.01, 0.02, 0.04)
@@ -29,19 +32,15 @@ def hull_silhouette_iou(inside: np.ndarray, lo: np.ndarray, voxel: float, views)
     for v in views:
         mask = v.classes > 0
         h, w = mask.shape
-        T = v.cam_from_obj
-        pc = pts @ T[:3, :3].T + T[:3, 3]
-        z = pc[:, 2]
+        uv, z = project(v.K, transform_points(v.cam_from_obj, pts))
         ok = z > 1e-6
-        u = v.K[0, 0] * pc[ok, 0] / z[ok] + v.K[0, 2]
-        vv = v.K[1, 1] * pc[ok, 1] / z[ok] + v.K[1, 2]
         r = max(0, int(np.ceil(0.5 * voxel * v.K[0, 0] / max(float(np.median(z[ok])), 1e-6))))
-        sil = np.zeros((h + 2 * r + 1, w + 2 * r + 1), bool)
-        ui = np.clip(np.round(u).astype(int), -r, w + r) + r
-        vi = np.clip(np.round(vv).astype(int), -r, h + r) + r
-        for du in range(-r, r + 1):  # the cell's footprint
-            for dv in range(-r, r + 1):
-                sil[np.clip(vi + dv, 0, h + 2 * r), np.clip(ui + du, 0, w + 2 * r)] = True
+        sil = np.zeros((h + 2 * r + 1, w + 2 * r + 1), bool)  # padded: footprints of points just outside count
+        ui = np.clip(np.round(uv[ok, 0]).astype(int), -r, w + r) + r
+        vi = np.clip(np.round(uv[ok, 1]).astype(int), -r, h + r) + r
+        sil[vi, ui] = True
+        if r > 0:  # the cell's footprint
+            sil = ndimage.binary_dilation(sil, structure=np.ones((2 * r + 1, 2 * r + 1), bool))
         sil = sil[r:r + h, r:r + w]
         union = (sil | mask).sum()
         ious.append((sil & mask).sum() / union if union else 1.0)
