@@ -4,9 +4,11 @@
 The video is encoded here from a synthetic sequence (`--frames` frames at 30 frames/s, generated once into
 bench_data/run_video/); `showme run` then runs with its defaults (hybrid poses, the vh preview, sdf) and
 no intrinsics, in a fresh folder, as a user's video would. With --true-intrinsics it is given the
-sequence's camera instead.
+sequence's camera instead; --poses-set KEY=VALUE passes stage-1 settings (e.g.
+--poses-set 'sfm={"static_filter": false}' for SfM without its static-pixel filter). Prints the
+rotation error of the poses against the sequence's GT (after a similarity alignment) too.
 
-Run: .venv/bin/python benchmarks/bench_run.py [--frames 600] [--recon sdf] [--true-intrinsics]
+Run: .venv/bin/python benchmarks/bench_run.py [--frames 600] [--recon sdf] [--true-intrinsics] [--poses-set K=V]
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ def main() -> None:
     ap.add_argument("--frames", type=int, default=600)
     ap.add_argument("--recon", default="sdf")
     ap.add_argument("--true-intrinsics", action="store_true")
+    ap.add_argument("--poses-set", action="append", default=[], help="stage-1 setting KEY=VALUE (repeatable)")
     args = ap.parse_args()
     base = ROOT / "bench_data" / f"run_video_{args.frames}"
     video = base / "video.mp4"
@@ -49,9 +52,12 @@ def main() -> None:
         vw.release()
         print(f"generated {args.frames} frames and encoded {video} in {time.time() - t0:.0f} s")
     seq = open_sequence(next(p for p in (base / "data").iterdir() if p.is_dir()))
-    out = base / f"out_{args.recon}{'_K' if args.true_intrinsics else ''}"
+    tag = "".join(c if c.isalnum() else "_" for c in "_".join(args.poses_set))[:40]
+    out = base / f"out_{args.recon}{'_K' if args.true_intrinsics else ''}{'_' + tag if tag else ''}"
     shutil.rmtree(out, ignore_errors=True)
     cmd = [sys.executable, "-m", "showme", "run", str(video), "--out", str(out), "--recon", args.recon]
+    for item in args.poses_set:
+        cmd += ["--poses-set", item]
     if args.true_intrinsics:
         K = seq.intrinsics()
         cmd += ["--fx", str(K.fx), "--fy", str(K.fy), "--cx", str(K.cx), "--cy", str(K.cy)]
@@ -69,6 +75,8 @@ def main() -> None:
         print(f"   {name:10s} {st.get('seconds') or 0:7.1f} s  {extra}")
     print(f"   total      {total:7.1f} s wall (target: under 600 s on 2 cores)")
     metric = rec["stages"]["poses"]["metric_scale"]
+    print(f"   poses      rotation error {pose_rotation_error(out, seq, metric):.2f} deg against the GT "
+          f"(after a {'rigid' if metric else 'similarity'} alignment){'; settings ' + str(args.poses_set) if args.poses_set else ''}")
     for mesh in ("preview_vh.ply", "mesh.ply"):
         if (out / mesh).is_file():
             r = evaluate_reconstruction(out / mesh, seq.ho_mesh(), ReconEvalConfig(
@@ -76,6 +84,18 @@ def main() -> None:
             print(f"   {mesh:15s} F@5mm {r['fscore_5mm']:.1f}%, F@2mm {r['fscore_2mm']:.1f}%, Acc. {r['acc_cm']:.2f} cm, "
                   f"Comp. {r['comp_cm']:.2f} cm (after a global registration + ICP"
                   f"{' with scale' if not metric else ''})")
+
+
+def pose_rotation_error(out: Path, seq, metric: bool) -> float:
+    """Mean rotation error (degrees) of ``OUT/poses.json`` against ``seq``'s GT poses; the imported frames
+    map onto the source frames through ``OUT/sequence/import.json``'s input indices."""
+    from showme.data.poses_file import read_poses
+    from showme.evaluate.rigid import evaluate_rigid
+
+    pf = read_poses(out / "poses.json")
+    frames = json.loads((out / "sequence" / "import.json").read_text())["frames"]
+    est = {seq.frame_ids[int(frames[f]["input_index"])]: T for f, T in pf.poses.items() if f in frames}
+    return float(evaluate_rigid(est, seq.gt_poses(), metric_scale=metric)["rot_err_deg"])
 
 
 if __name__ == "__main__":

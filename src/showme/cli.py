@@ -482,7 +482,9 @@ def run_cmd(input_path: Path = typer.Argument(..., metavar="INPUT", help="A vide
             frames: int = typer.Option(1, help="Keep every N-th frame of the input."),
             max_size: int = typer.Option(640, help="Resize so that the longest side is at most this (0: keep)."),
             max_frames: int = typer.Option(300, help="At most this many frames, evenly spread (0: all)."),
-            setting: list[str] = typer.Option([], "--set", help="Stage-2 setting key=value (repeatable).")):
+            setting: list[str] = typer.Option([], "--set", help="Stage-2 setting key=value (repeatable)."),
+            poses_setting: list[str] = typer.Option([], "--poses-set", help="Stage-1 setting key=value (repeatable, "
+                                                    "JSON values), e.g. --poses-set 'sfm={\"static_filter\": false}'.")):
     """Your own video in, a textured mesh out: import, masks, poses, reconstruction, report.
 
     Exit codes: 0 done, 2 bad input, 3 no hand in the video, 4 nothing moves in the video.
@@ -502,7 +504,8 @@ def run_cmd(input_path: Path = typer.Argument(..., metavar="INPUT", help="A vide
     elif any(v is not None for v in (fy, cx, cy)):
         raise ShowmeError("--fy/--cx/--cy need --fx", None, "give --fx (and optionally the others)")
     cfg = RunConfig(poses=poses, recon=recon, preview=preview, intrinsics=intr, sleeve_rgb=_parse_rgb(sleeve_color),
-                    step=frames, max_size=max_size, max_frames=max_frames, recon_conf=_parse_settings(setting))
+                    step=frames, max_size=max_size, max_frames=max_frames, recon_conf=_parse_settings(setting),
+                    poses_conf=_parse_settings(poses_setting))
     run_pipeline(input_path, out, cfg)
 
 

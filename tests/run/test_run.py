@@ -53,6 +53,16 @@ def _fscore(out, seq) -> float:
     return r["fscore_5mm"]
 
 
+def _rotation_error(out, seq) -> float:
+    """Mean rotation error (degrees) of the run's poses against the GT (the 60 frames are imported 1:1)."""
+    from showme.data.poses_file import read_poses
+    from showme.evaluate.rigid import evaluate_rigid
+
+    pf = read_poses(out / "poses.json")
+    est = dict(zip(seq.frame_ids, (pf.poses[f] for f in sorted(pf.poses))))
+    return evaluate_rigid(est, seq.gt_poses(), metric_scale=pf.metric_scale)["rot_err_deg"]
+
+
 def test_video_in_mesh_out_and_rerun_reuses(video, tmp_path):
     path, seq = video
     out = tmp_path / "out"
@@ -72,9 +82,12 @@ def test_video_in_mesh_out_and_rerun_reuses(video, tmp_path):
     assert colours.std() > 5  # coloured from the frames, not one flat grey
     # metric scale from the hand: about the size of the scan (cracker box and hand, ~25 cm)
     assert 0.1 < np.ptp(mesh.vertices, axis=0).max() < 0.6
-    f = _fscore(out, seq)
-    print(f"showme run, no intrinsics given ({st['intrinsics']['source']}): F@5mm {f:.1f}%")
+    f, rot = _fscore(out, seq), _rotation_error(out, seq)
+    print(f"showme run, no intrinsics given ({st['intrinsics']['source']}): rotation error {rot:.1f} deg, F@5mm {f:.1f}%")
     assert f > 10
+    # SfM on the moving mask pixels only (the estimated masks take in static background): 7.1-7.6 deg in
+    # development runs, 21-26 deg with the static background's features
+    assert rot < 15
     again = run_pipeline(path, out, RunConfig(recon="vh", preview=False))
     assert again["stages"]["mesh"]["seconds"] == st["mesh"]["seconds"]  # nothing redone
 
@@ -89,9 +102,9 @@ def test_true_intrinsics_are_used(video, tmp_path):
     rec = json.loads((out / "run.json").read_text())
     assert rec["stages"]["intrinsics"]["source"] == "given"
     assert rec["stages"]["intrinsics"]["fx"] == pytest.approx(K.fx)
-    f = _fscore(out, seq)
-    print(f"showme run, true intrinsics: F@5mm {f:.1f}%")
-    assert f > 10
+    f, rot = _fscore(out, seq), _rotation_error(out, seq)
+    print(f"showme run, true intrinsics: rotation error {rot:.1f} deg, F@5mm {f:.1f}%")
+    assert f > 10 and rot < 15
 
 
 def test_unreadable_video(tmp_path):
@@ -126,3 +139,15 @@ def test_mostly_static_video(video, tmp_path):
                             "--recon", "vh"])
     assert r.exit_code == EXIT_STATIC and "hardly change" in r.output
     assert (out / "sequence" / "import.json").is_file()
+
+
+def test_run_sfm_settings_reach_sfm_and_the_hybrids_unless_the_user_set_them():
+    from showme.run.pipeline import RUN_SFM, _sfm_settings
+
+    assert _sfm_settings("sfm", {}, True) == {**RUN_SFM, "static_filter": True}
+    assert _sfm_settings("sfm", {"static_filter": False}, True)["static_filter"] is False
+    hybrid = _sfm_settings("hybrid", {"sfm": {"abs_pose_min_num_inliers": 40}}, True)
+    assert hybrid["sfm"] == {**RUN_SFM, "static_filter": True, "abs_pose_min_num_inliers": 40}
+    # the sequence's own masks: no static-pixel filter; a method without SfM is left alone
+    assert _sfm_settings("hybrid", {}, False)["sfm"]["static_filter"] is False
+    assert _sfm_settings("hand-fixed", {"x": 1}, True) == {"x": 1}

@@ -2,7 +2,9 @@
 
 - images are contrast-normalised (CLAHE on the lightness) so that dark, low-contrast frames still
   give features; SIFT runs only inside the hand-object masks (pycolmap's ``mask_path``), dilated a
-  little;
+  little; with masks from the static-background model (``static_filter: auto``; ``true`` forces it),
+  only the mask pixels that move are kept (:mod:`showme.poses.moving`): static background inside an
+  estimated mask would pull the poses towards the camera's own (null) motion;
 - one shared pinhole camera with the known intrinsics, fixed (one camera per frame when the sequence
   has per-frame intrinsics);
 - exhaustive matching for short sequences (up to ``exhaustive_max_frames``), else sequential matching
@@ -31,6 +33,7 @@ from showme.geometry.transforms import make_transform
 from showme.log import logger, progress
 from showme.poses.base import PoseMethod, register
 from showme.poses.masks import MaskSource
+from showme.poses.moving import moving_mask
 
 
 #: settings for dark, low-contrast real images (the Robovision scenes): more and weaker features,
@@ -126,7 +129,7 @@ class StructureFromMotion(PoseMethod):
                     "peak_threshold": 0.0033, "mask_dilate_px": 7, "exhaustive_max_frames": 60, "overlap": 12,
                     "min_model_size": 3, "num_threads": -1, "seed": 0, "clahe_clip": 3.0,
                     "domain_size_pooling": False, "estimate_affine_shape": False, "guided_matching": False, "init_min_num_inliers": 100, "abs_pose_min_num_inliers": 30,
-                    "min_num_matches": 15, "refine_focal": False, "mapper": "incremental"}
+                    "min_num_matches": 15, "refine_focal": False, "mapper": "incremental", "static_filter": "auto"}
 
     def estimate(self, seq: Sequence, work_dir=None) -> PosesFile:
         import cv2
@@ -143,14 +146,25 @@ class StructureFromMotion(PoseMethod):
         mask_dir.mkdir()
         masks = MaskSource(seq, c["masks"], c["sleeve_rgb"])
         kernel = np.ones((2 * c["mask_dilate_px"] + 1,) * 2, np.uint8)
+        static_filter = c["static_filter"]
+        if static_filter not in ("auto", True, False):
+            raise ShowmeError(f"sfm: static_filter must be auto, true or false, not {static_filter!r}", None,
+                              "set static_filter to auto, true or false (e.g. --set static_filter=true)")
+        if static_filter == "auto":  # estimated masks from the static-background model cover some background
+            static_filter = masks.source == "background"
+        grey = None
+        if static_filter and masks.source != "none":
+            grey = np.stack([cv2.cvtColor(seq.rgb(f), cv2.COLOR_RGB2GRAY) for f in seq.frame_ids])
         names = []
-        for fid in progress(seq.frame_ids, f"preparing {seq.seq_id} for SfM"):
+        for i, fid in enumerate(progress(seq.frame_ids, f"preparing {seq.seq_id} for SfM")):
             rgb = seq.rgb(fid)
             if c["normalise"]:
                 rgb = normalise_contrast(rgb, c["clahe_clip"])
             name = f"{fid}.png"
             cv2.imwrite(str(img_dir / name), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
             m = masks(fid)
+            if m is not None and grey is not None:
+                m = moving_mask(grey, i, m)
             if m is not None:
                 m = cv2.dilate(m.astype(np.uint8), kernel) * 255
                 cv2.imwrite(str(mask_dir / f"{name}.png"), m)

@@ -33,6 +33,14 @@ from showme.hashing import settings_digest
 from showme.log import logger
 
 DEFAULT_HFOV_DEG = 70.0
+# SfM's free focal length replaces the default only within this factor of it
+FOCAL_BAND = (0.87, 1.15)
+
+# SfM's mapper thresholds for an imported video: at most 300 frames spread over it, so the steps between
+# frames are larger than at 30 fps and an image shares fewer inliers with the model (on the 60-frame test
+# video COLMAP's defaults, 100 / 30, broke it into three models of 19, 19 and 13 frames)
+RUN_SFM = {"init_min_num_inliers": 50, "abs_pose_min_num_inliers": 15}
+
 EXIT_NO_HAND = 3
 EXIT_STATIC = 4
 
@@ -258,7 +266,8 @@ def _intrinsics(seq, out: Path, config: RunConfig, rec: RunRecord, key: str):
              f"{DEFAULT_HFOV_DEG:.0f} deg field of view), refined by SfM with the focal length free")
         source = "default from the image size"
         pf, _ = estimate_poses(seq, "sfm", out / "work" / "poses_sfm_focal.json",
-                               {"refine_focal": True, "sleeve_rgb": config.sleeve_rgb}, force=True)
+                               _sfm_settings("sfm", {"refine_focal": True, "sleeve_rgb": config.sleeve_rgb},
+                                             _estimated_masks(rec)), force=True)
         registered = sum(T is not None for T in pf.poses.values())
         cams = (pf.info.get("cameras") or [[]])[0]
         verdict = f"SfM registered {registered}/{len(pf.poses)} frames: not enough to refine it"
@@ -266,7 +275,9 @@ def _intrinsics(seq, out: Path, config: RunConfig, rec: RunRecord, key: str):
             fx, fy = cams[0][:2]
             # an object turning in front of the camera constrains the focal length weakly: keep SfM's value
             # only when its two focal lengths agree and it stays near the default
-            if abs(fx - fy) < 0.02 * fx and 0.7 < fx / intr.fx < 1.4:
+            # (bench_run.py's 20-s video: SfM registered all 300 frames with a focal length 29% over the
+            # true one, while the default is 2% off: within 15% of the default, or the default stays)
+            if abs(fx - fy) < 0.02 * fx and FOCAL_BAND[0] < fx / intr.fx < FOCAL_BAND[1]:
                 intr = Intrinsics(fx, fy, intr.cx, intr.cy, w, h)
                 source = f"refined by SfM ({registered}/{len(pf.poses)} frames registered)"
             else:
@@ -282,10 +293,31 @@ def _intrinsics(seq, out: Path, config: RunConfig, rec: RunRecord, key: str):
     return open_sequence(seq.path), key
 
 
+def _estimated_masks(rec: RunRecord) -> bool:
+    """Whether the masks stage wrote the static-background model's masks (not the sequence's own)."""
+    return str(rec.stage("masks").get("source", "")).startswith("static-background")
+
+
+def _sfm_settings(method: str, conf: dict, estimated_masks: bool) -> dict:
+    """``conf`` with the run's SfM settings (:data:`RUN_SFM`, and the static-pixel filter of
+    :mod:`showme.poses.moving` when the masks are the static-background model's) where the user did not
+    set them: the masks the run writes are the sequence's own to ``sfm``, which cannot tell that they are
+    estimated. Methods that run ``sfm`` inside (the hybrids) take them in their ``sfm`` settings."""
+    from showme.poses.base import REGISTRY
+
+    ours = {**RUN_SFM, "static_filter": estimated_masks}
+    defaults = REGISTRY.get(method, {}).default_conf
+    if "static_filter" in defaults:
+        return {**ours, **conf}
+    if "sfm" in defaults:
+        return {**conf, "sfm": {**ours, **dict(defaults.get("sfm") or {}), **dict(conf.get("sfm") or {})}}
+    return conf
+
+
 def _poses(seq, out: Path, config: RunConfig, rec: RunRecord, key: str):
     from showme.poses.run import estimate_poses
 
-    conf = dict(config.poses_conf)
+    conf = _sfm_settings(config.poses, dict(config.poses_conf), _estimated_masks(rec))
     if config.sleeve_rgb is not None and "sleeve_rgb" not in conf:
         conf["sleeve_rgb"] = config.sleeve_rgb
     key = stage_key(key, method=config.poses, conf=conf)
