@@ -85,8 +85,8 @@ def test_video_in_mesh_out_and_rerun_reuses(video, tmp_path):
     f, rot = _fscore(out, seq), _rotation_error(out, seq)
     print(f"showme run, no intrinsics given ({st['intrinsics']['source']}): rotation error {rot:.1f} deg, F@5mm {f:.1f}%")
     assert f > 10
-    # SfM on the moving mask pixels only (the estimated masks take in static background): 7.1-7.6 deg in
-    # development runs, 21-26 deg with the static background's features
+    # SfM on the moving mask pixels only (the estimated masks take in static background): about 7-9 deg,
+    # over 20 deg with the static background's features (development runs)
     assert rot < 15
     again = run_pipeline(path, out, RunConfig(recon="vh", preview=False))
     assert again["stages"]["mesh"]["seconds"] == st["mesh"]["seconds"]  # nothing redone
