@@ -1,7 +1,9 @@
-"""Hand-object masks not from GT: the static-background model with and without its GrabCut refinement,
-against the GT label masks (hand + object) of synthetic sequences; prints the mean IoU per sequence.
+"""Hand-object masks not from GT: the static-background model, with the per-pixel median as the
+background and with the median repaired where the hand-object stays (showme.poses.background), each
+without and with the GrabCut refinement, against the GT label masks (hand + object) of synthetic
+sequences; prints the mean IoU per sequence and the seconds to fit each background.
 
-Run: .venv/bin/python benchmarks/bench_masks.py [DATA] [--sequences ID,ID] [--every 30]
+Run: .venv/bin/python benchmarks/bench_masks.py [DATA] [--sequences all|ID,ID] [--every 30]
 (default DATA: bench_data/synth_bench, made by `showme synth bench_data/synth_bench --preset bench`)
 """
 
@@ -23,36 +25,43 @@ def iou(a: np.ndarray, b: np.ndarray) -> float:
 def main() -> None:
     from showme.data import open_dataset
     from showme.data.layout import LABEL_HAND, LABEL_OBJECT
-    from showme.poses.masks import MaskSource
+    from showme.poses.masks import fit_background
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("data", nargs="?", default=str(ROOT / "bench_data" / "synth_bench"))
-    ap.add_argument("--sequences", default="20230101000003,20230101000007,20230101000010")
+    ap.add_argument("--sequences", default="all")
     ap.add_argument("--every", type=int, default=30, help="score every N-th frame")
     args = ap.parse_args()
     keep = set(args.sequences.split(",")) if args.sequences != "all" else None
-    print("mean IoU against the GT hand-object masks (background model -> with GrabCut), seconds per frame")
+    cols = [("median", False), ("median", True), ("modes", False), ("modes", True)]
+    print("mean IoU against the GT hand-object masks; background by the median / repaired median (modes),\n"
+          "without and with GrabCut; seconds to fit each background\n")
+    print(f"{'sequence':15s} {'object':22s} {'background':18s} {'median':>7s} {'+GrabCut':>8s} {'modes':>7s} "
+          f"{'+GrabCut':>8s} {'fit s':>11s}")
     rows = []
     for seq in open_dataset(args.data):
         if keep is not None and seq.seq_id not in keep:
             continue
-        src = MaskSource(seq, "background")
-        plain, refined, secs = [], [], []
+        models, fit = {}, {}
+        for est in ("median", "modes"):
+            t0 = time.time()
+            models[est] = fit_background(seq, estimator=est)
+            fit[est] = time.time() - t0
+        scores = {c: [] for c in cols}
         for fid in seq.frame_ids[::args.every]:
             gt = np.isin(seq.mask(fid), (LABEL_HAND, LABEL_OBJECT))
             rgb = seq.rgb(fid)
-            src._bg.refine = False
-            plain.append(iou(src(fid), gt))
-            src._bg.refine = True
-            t0 = time.time()
-            refined.append(iou(src(fid), gt))
-            secs.append(time.time() - t0)
-        rows.append((np.mean(plain), np.mean(refined)))
-        print(f"   {seq.seq_id} ({seq.meta.get('object')}, {seq.meta.get('background')} background): "
-              f"{np.mean(plain):.3f} -> {np.mean(refined):.3f} over {len(plain)} frames, {np.mean(secs):.2f} s/frame")
+            for est, refine in cols:
+                models[est].refine = refine
+                scores[(est, refine)].append(iou(models[est].mask(rgb), gt))
+        row = [float(np.mean(scores[c])) for c in cols]
+        rows.append(row)
+        print(f"{seq.seq_id:15s} {str(seq.meta.get('object')):22s} {str(seq.meta.get('background')):18s} "
+              + " ".join(f"{v:{8 if i % 2 else 7}.3f}" for i, v in enumerate(row))
+              + f" {fit['median']:5.1f}/{fit['modes']:5.1f}", flush=True)
     if rows:
-        a, b = np.mean(rows, axis=0)
-        print(f"   mean over {len(rows)} sequences: {a:.3f} -> {b:.3f}")
+        mean = np.mean(rows, axis=0)
+        print(f"{'mean of ' + str(len(rows)):57s} " + " ".join(f"{v:{8 if i % 2 else 7}.3f}" for i, v in enumerate(mean)))
 
 
 if __name__ == "__main__":

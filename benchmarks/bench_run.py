@@ -8,7 +8,11 @@ sequence's camera instead; --poses-set KEY=VALUE passes stage-1 settings (e.g.
 --poses-set 'sfm={"static_filter": false}' for SfM without its static-pixel filter). Prints the
 rotation error of the poses against the sequence's GT (after a similarity alignment) too.
 
+With --focal-scale F the synthetic camera's focal length is F times the release camera's (the object held
+F times farther away), for a camera far from the default intrinsics.
+
 Run: .venv/bin/python benchmarks/bench_run.py [--frames 600] [--recon sdf] [--true-intrinsics] [--poses-set K=V]
+     [--focal-scale F]
 """
 
 from __future__ import annotations
@@ -37,13 +41,15 @@ def main() -> None:
     ap.add_argument("--recon", default="sdf")
     ap.add_argument("--true-intrinsics", action="store_true")
     ap.add_argument("--poses-set", action="append", default=[], help="stage-1 setting KEY=VALUE (repeatable)")
+    ap.add_argument("--focal-scale", type=float, default=1.0,
+                    help="the synthetic camera's focal length over the release camera's (showme synth --focal-scale)")
     args = ap.parse_args()
-    base = ROOT / "bench_data" / f"run_video_{args.frames}"
+    base = ROOT / "bench_data" / (f"run_video_{args.frames}" + (f"_f{args.focal_scale:g}" if args.focal_scale != 1.0 else ""))
     video = base / "video.mp4"
     if not video.is_file():
         t0 = time.time()
         cfg = SynthConfig(sequences=1, frames=args.frames, width=640, height=360, background="photo",
-                          specs=[SequenceSpec("006_mustard_bottle", "textured", "power", HAND_SHAPES[1], 2, 1)])
+                          focal_scale=args.focal_scale, specs=[SequenceSpec("006_mustard_bottle", "textured", "power", HAND_SHAPES[1], 2, 1)])
         (seq_dir,) = generate_dataset(base / "data", cfg, overwrite=True)
         seq = open_sequence(seq_dir)
         vw = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*"mp4v"), 30.0, (640, 360))

@@ -253,6 +253,8 @@ def synth(out_dir: Path = typer.Argument(..., help="Dataset root to write the se
                                                       "mesh files (repeat the option)."),
           depth_noise: Optional[bool] = typer.Option(None, help="RealSense-like depth noise and holes."),
           motion_blur: Optional[bool] = typer.Option(None, help="Motion blur."),
+          focal_scale: Optional[float] = typer.Option(None, help="Focal length over the release camera's "
+                                                      "(the object is held that much farther away)."),
           contact_sheet_path: Optional[Path] = typer.Option(None, "--contact-sheet",
                                                             help="Also write a PNG grid of frames with masks."),
           overwrite: bool = typer.Option(False, help="Regenerate sequences that already exist.")):
@@ -277,6 +279,8 @@ def synth(out_dir: Path = typer.Argument(..., help="Dataset root to write the se
         changes["depth_noise"] = depth_noise
     if motion_blur is not None:
         changes["motion_blur"] = motion_blur
+    if focal_scale is not None:
+        changes["focal_scale"] = focal_scale
     if resolution:
         try:
             w, h = (int(v) for v in resolution.lower().split("x"))

@@ -77,9 +77,8 @@ def test_hand_handles_frames_without_a_hand(hand_seq, tmp_path):
 
 
 def test_background_masks_locate_the_hand_object(hand_seq):
-    """The static-background masks are rough (the hand-object hardly leaves the centre of a short clip,
-    so the median background is partly the hand-object itself), but they locate it: their box
-    overlaps the GT box, which is what the detector's crop needs."""
+    """The static-background masks locate the hand-object: their box overlaps the GT box, which is what
+    the detector's crop needs."""
     from showme.poses.detector import mask_roi
 
     seq = open_sequence(hand_seq)
@@ -91,6 +90,24 @@ def test_background_masks_locate_the_hand_object(hand_seq):
         union = (a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - ix
         ious.append(ix / union)
     assert np.median(ious) > 0.4, ious
+
+
+def test_repaired_background_gives_closer_masks_than_the_median(hand_seq):
+    """Where the hand-object stays (the middle of a short clip) the median background is its own colour and
+    the masks grow a blob; the repaired background (poses/background.py) removes it: mean IoU against the
+    GT masks 0.92 against 0.68 for the plain median on this clip (one run)."""
+    from showme.poses.masks import fit_background
+
+    seq = open_sequence(hand_seq)
+    scores = {}
+    for est in ("median", "modes"):
+        model = fit_background(seq, estimator=est)
+        scores[est] = np.mean([(lambda g, m: (g & m).sum() / (g | m).sum())(np.isin(seq.mask(f), (1, 2)),
+                                                                            model.mask(seq.rgb(f)))
+                               for f in seq.frame_ids[::5]])
+    assert scores["modes"] > 0.85 and scores["modes"] > scores["median"] + 0.1, scores
+    with pytest.raises(ShowmeError, match="background estimator"):
+        fit_background(seq, estimator="mean")
 
 
 def test_static_video_is_refused(hand_seq, tmp_path):

@@ -84,7 +84,8 @@ def test_video_in_mesh_out_and_rerun_reuses(video, tmp_path):
     assert 0.1 < np.ptp(mesh.vertices, axis=0).max() < 0.6
     f, rot = _fscore(out, seq), _rotation_error(out, seq)
     print(f"showme run, no intrinsics given ({st['intrinsics']['source']}): rotation error {rot:.1f} deg, F@5mm {f:.1f}%")
-    assert f > 10
+    # 41-46% with the repaired background (poses/background.py), 32-36% with the plain median (development runs)
+    assert f > 30
     # SfM on the moving mask pixels only (the estimated masks take in static background): about 7-9 deg,
     # over 20 deg with the static background's features (development runs)
     assert rot < 15
@@ -104,7 +105,7 @@ def test_true_intrinsics_are_used(video, tmp_path):
     assert rec["stages"]["intrinsics"]["fx"] == pytest.approx(K.fx)
     f, rot = _fscore(out, seq), _rotation_error(out, seq)
     print(f"showme run, true intrinsics: rotation error {rot:.1f} deg, F@5mm {f:.1f}%")
-    assert f > 10 and rot < 15
+    assert f > 30 and rot < 15
 
 
 def test_unreadable_video(tmp_path):

@@ -115,3 +115,27 @@ def test_unknown_object_is_a_clear_error(bad, tmp_path):
 
     with pytest.raises(ShowmeError, match="unknown object"):
         load_object(bad)
+
+
+def test_focal_scale_changes_the_camera_not_the_image_of_the_object(synth_seq, tmp_path):
+    """A camera with a longer focal length (``focal_scale``): its intrinsics say so, the object is held
+    farther away by the same factor, so the hand-object covers about the same pixels."""
+    from dataclasses import replace
+
+    from showme.data import open_sequence
+    from showme.errors import ShowmeError
+    from showme.synth.generate import SequenceSpec, SynthConfig, generate_dataset
+
+    base = open_sequence(synth_seq)
+    cfg = SynthConfig(sequences=1, frames=12, width=320, height=180, seed=7, depth_noise=False, motion_blur=False,
+                      image_noise_sigma=0.0, specs=[SequenceSpec("can", "textured", "power")], focal_scale=1.5)
+    seq = open_sequence(generate_dataset(tmp_path / "long", cfg)[0])
+    assert seq.intrinsics().fx == pytest.approx(1.5 * base.intrinsics().fx)
+    assert seq.intrinsics().cx == pytest.approx(base.intrinsics().cx)
+    t_base = np.linalg.norm(base.gt_poses()[base.frame_ids[0]][:3, 3])
+    assert np.linalg.norm(seq.gt_poses()[seq.frame_ids[0]][:3, 3]) == pytest.approx(1.5 * t_base, rel=0.05)
+    for f in seq.frame_ids[::4]:
+        a, b = base.mask(f) > 0, seq.mask(f) > 0
+        assert (a & b).sum() / (a | b).sum() > 0.8  # nearly the same pixels (perspective differs a little)
+    with pytest.raises(ShowmeError, match="focal_scale"):
+        generate_dataset(tmp_path / "bad", replace(cfg, focal_scale=0.0))

@@ -2,15 +2,14 @@
 
 1. ``sequence``: the sequence's own label masks (hand 1 + object 2; the arm is left out);
 2. ``background``: a static-background model: the camera does not move, so the per-pixel median
-   of a subset of frames is the background; a pixel is foreground when its colour is far from it,
+   of a subset of frames is the background, repaired where the hand-object covers a pixel in many
+   of them (:mod:`showme.poses.background`); a pixel is foreground when its colour is far from it,
    minus the sleeve (pixels near the sleeve colour, given or estimated as the dominant colour of
    the foreground where it meets the image border), cleaned by a morphological opening, keeping
    the largest connected component; then refined per frame by GrabCut around it (the difference
    mask as probable foreground, its eroded core as sure foreground, a band around it as probable
-   background, the rest as sure background). Where the hand-object covers a pixel in most frames the
-   median there is its own colour and the difference mask misses it; GrabCut's colour models recover
-   most of it (mean IoU against the GT masks of four bench sequences 0.61-0.74 -> 0.78-0.90,
-   ``benchmarks/bench_masks.py``);
+   background, the rest as sure background). Mean IoU against the GT masks of the 12 bench sequences
+   (``benchmarks/bench_masks.py``): 0.737 with the plain median, 0.880 with the repaired one;
 3. ``gt`` (only when asked): rendered from the GT scan with the GT poses (a real user has no scan);
 ``none`` (only when asked) uses every pixel (a static multi-camera scene, where nothing moves).
 
@@ -21,7 +20,7 @@ frame from the depth (the release's ``SHOWMe_depth`` tree included).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -35,13 +34,16 @@ MASK_SOURCES = ("auto", "sequence", "depth", "background", "gt", "none")
 
 @dataclass
 class BackgroundModel:
-    """Per-pixel median background (``HxWx3`` float32) and the sleeve colour (RGB) removed from the foreground."""
+    """The static background (``HxWx3`` float32 RGB) and the sleeve colour (RGB) removed from the foreground;
+    ``unknown``: the pixels whose background was never seen, foreground in every frame."""
 
     background: np.ndarray
     sleeve_rgb: np.ndarray | None
     threshold: float = 30.0
     sleeve_threshold: float = 45.0
     refine: bool = True
+    info: dict = field(default_factory=dict)
+    unknown: np.ndarray | None = None  # HxW bool: background never seen there; always foreground
 
     def mask(self, rgb: np.ndarray) -> np.ndarray:
         img = rgb.astype(np.float32)
@@ -61,6 +63,8 @@ class BackgroundModel:
         import cv2
 
         fg = np.linalg.norm(img - self.background, axis=2) > self.threshold
+        if self.unknown is not None:
+            fg |= self.unknown
         if not_sleeve is not None:
             fg &= not_sleeve
         fg = cv2.morphologyEx(fg.astype(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
@@ -112,16 +116,31 @@ def grabcut_refine(rgb: np.ndarray, mask: np.ndarray, band: int = 25, iterations
     return largest_component(out)
 
 
-def fit_background(seq: Sequence, samples: int = 40, sleeve_rgb=None) -> BackgroundModel:
-    """The background model of ``seq`` from ``samples`` evenly spaced frames."""
+BACKGROUND_ESTIMATORS = ("modes", "median")
+
+
+def fit_background(seq: Sequence, samples: int = 60, sleeve_rgb=None, estimator: str = "modes") -> BackgroundModel:
+    """The background model of ``seq`` from ``samples`` evenly spaced frames.
+
+    ``estimator``: ``modes`` (the median, repaired where the hand-object covers a pixel in many frames:
+    :func:`showme.poses.background.static_background`) or ``median`` (the per-pixel median alone).
+    """
+    if estimator not in BACKGROUND_ESTIMATORS:
+        raise ShowmeError(f"unknown background estimator '{estimator}'", None,
+                          f"use one of {', '.join(BACKGROUND_ESTIMATORS)}")
     ids = seq.frame_ids
     if len(ids) < 5:
         raise ShowmeError(f"only {len(ids)} frames: too few for a background model", seq.path / "rgb",
                           "give masks (masks/*.png) or use --masks gt")
     pick = [ids[int(i)] for i in np.linspace(0, len(ids) - 1, min(samples, len(ids)))]
     stack = np.stack([seq.rgb(f) for f in pick]).astype(np.float32)
-    bg = np.median(stack, axis=0)
-    model = BackgroundModel(bg, None if sleeve_rgb is None else np.asarray(sleeve_rgb, np.float32))
+    median = np.median(stack, axis=0)
+    model = BackgroundModel(median, None if sleeve_rgb is None else np.asarray(sleeve_rgb, np.float32))
+    if estimator == "modes":
+        from showme.poses.background import static_background
+
+        model.background, model.unknown, model.info = static_background(stack, model.threshold)
+    bg = model.background
     if sleeve_rgb is None:
         model.sleeve_rgb = estimate_sleeve_color(stack, bg, model.threshold)
     moving = np.mean([np.mean(np.linalg.norm(f - bg, axis=2) > model.threshold) for f in stack])

@@ -23,7 +23,7 @@ from showme.data.intrinsics import showme_intrinsics
 from showme.data.layout import LABEL_HAND, frame_id
 from showme.data.writer import SequenceWriter
 from showme.errors import ShowmeError
-from showme.geometry.camera import project
+from showme.geometry.camera import Intrinsics, project
 from showme.geometry.rotations import rotation_about_axis
 from showme.geometry.transforms import make_transform, transform_points
 from showme.log import logger, progress
@@ -66,6 +66,8 @@ class SynthConfig:
         specs: explicit per-sequence specs (presets); otherwise drawn, balanced.
         depth_noise, motion_blur, image_noise_sigma: sensor effects.
         fps: frame rate of the motion; background: "photo", "plain" or "mixed".
+        focal_scale: the camera's focal length over the release camera's (scaled to width x height);
+            the object is held that much farther away, so it fills the image about as much.
     """
 
     sequences: int = 1
@@ -81,6 +83,7 @@ class SynthConfig:
     fps: float = 30.0
     background: str = "mixed"
     png_level: int = 1
+    focal_scale: float = 1.0
 
 
 def preset(name: str) -> SynthConfig:
@@ -123,6 +126,8 @@ def generate_dataset(out_dir: str | Path, cfg: SynthConfig, overwrite: bool = Fa
     settings is kept (its ``meta.json`` records them)."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
+    if not cfg.focal_scale > 0:
+        raise ShowmeError(f"focal_scale {cfg.focal_scale} is not positive", None, "give a focal_scale such as 1.0 or 1.3")
     paths = []
     for i in range(cfg.sequences):
         seed = cfg.seed * 1000 + i
@@ -146,6 +151,8 @@ def generate_dataset(out_dir: str | Path, cfg: SynthConfig, overwrite: bool = Fa
 
 def _settings(cfg: SynthConfig, spec: SequenceSpec, seed: int) -> dict:
     d = asdict(replace(cfg, specs=[]))
+    if d["focal_scale"] == 1.0:  # the release camera: settings (and so datasets) as before the option
+        del d["focal_scale"]
     d["spec"] = asdict(spec)
     d["sequence_seed"] = seed
     return json.loads(json.dumps(d))
@@ -181,9 +188,11 @@ def generate_sequence(path: str | Path, cfg: SynthConfig, spec: SequenceSpec, se
     obj_tex = textured_object(obj.mesh, albedo)
     hand_mesh = coloured_hand(grasp.vertices, hand.faces, skin, rng)
     intr = showme_intrinsics(cfg.width, cfg.height)
+    if cfg.focal_scale != 1.0:
+        intr = Intrinsics(intr.fx * cfg.focal_scale, intr.fy * cfg.focal_scale, intr.cx, intr.cy, intr.width, intr.height)
     ho_vertices = np.vstack([obj.mesh.vertices, grasp.vertices])
     centre = 0.5 * (ho_vertices.min(0) + ho_vertices.max(0))
-    motion = MotionConfig(fps=cfg.fps, distance_m=float(rng.uniform(0.42, 0.55)))
+    motion = MotionConfig(fps=cfg.fps, distance_m=float(rng.uniform(0.42, 0.55)) * cfg.focal_scale)
     poses = object_trajectory(cfg.frames, arm_dir, motion, rng, centre_obj=centre)
 
     if cfg.background == "plain" or (cfg.background == "mixed" and rng.random() < 1 / 3):
