@@ -83,6 +83,9 @@ def main() -> None:
     metric = rec["stages"]["poses"]["metric_scale"]
     print(f"   poses      rotation error {pose_rotation_error(out, seq, metric):.2f} deg against the GT "
           f"(after a {'rigid' if metric else 'similarity'} alignment){'; settings ' + str(args.poses_set) if args.poses_set else ''}")
+    if (out / "mesh.poses.json").is_file():
+        print(f"   poses      rotation error {pose_rotation_error(out, seq, metric, 'mesh.poses.json'):.2f} deg "
+              f"after {args.recon}'s refinement (mesh.poses.json)")
     for mesh in ("preview_vh.ply", "mesh.ply"):
         if (out / mesh).is_file():
             r = evaluate_reconstruction(out / mesh, seq.ho_mesh(), ReconEvalConfig(
@@ -92,13 +95,14 @@ def main() -> None:
                   f"{' with scale' if not metric else ''})")
 
 
-def pose_rotation_error(out: Path, seq, metric: bool) -> float:
-    """Mean rotation error (degrees) of ``OUT/poses.json`` against ``seq``'s GT poses; the imported frames
-    map onto the source frames through ``OUT/sequence/import.json``'s input indices."""
+def pose_rotation_error(out: Path, seq, metric: bool, name: str = "poses.json") -> float:
+    """Mean rotation error (degrees) of ``OUT/name`` (the run's poses, or ``mesh.poses.json``: those
+    refined by ``sdf``) against ``seq``'s GT poses; the imported frames map onto the source frames through
+    ``OUT/sequence/import.json``'s input indices."""
     from showme.data.poses_file import read_poses
     from showme.evaluate.rigid import evaluate_rigid
 
-    pf = read_poses(out / "poses.json")
+    pf = read_poses(out / name)
     frames = json.loads((out / "sequence" / "import.json").read_text())["frames"]
     est = {seq.frame_ids[int(frames[f]["input_index"])]: T for f, T in pf.poses.items() if f in frames}
     return float(evaluate_rigid(est, seq.gt_poses(), metric_scale=metric)["rot_err_deg"])
