@@ -80,34 +80,30 @@ def static_background(stack: np.ndarray, threshold: float = 30.0, reliable_occup
 
     n, h, w, _ = stack.shape
     bg = np.median(stack, axis=0)
+    flat = bg.reshape(-1, 3)  # a view: writing into it writes into bg
+    pixels = stack.reshape(n, -1, 3)
     unknown = np.zeros((h, w), bool)
     info = {"repaired": 0.0, "second_cluster": 0.0, "unknown": 0.0}
     if n < 5:
         return bg, unknown, info
-    modes = None
+    # the two clusters of each pixel, computed when it first enters the hole
+    c1, c2 = np.zeros((h * w, 3), np.float32), np.zeros((h * w, 3), np.float32)
+    s2 = np.zeros(h * w, np.float32)
+    clustered = np.zeros(h * w, bool)
     for _ in range(iterations):
         far = np.linalg.norm(stack - bg, axis=3) > threshold  # N x H x W
         hole = (far.mean(0) >= reliable_occupancy) | unknown  # an unknown pixel stays in doubt
         if not hole.any():
             break
-        reliable = ~hole
-        if modes is None or (hole & ~modes[0]).any():
-            # the clusters of every hole pixel (computed once for the first hole, extended if it grows)
-            region = hole if modes is None else hole | modes[0]
-            idx = np.flatnonzero(region)
-            samples = np.ascontiguousarray(stack.reshape(n, -1, 3)[:, idx].transpose(1, 0, 2))
-            c1, s1, c2, s2 = colour_modes(samples)
-            full = [np.zeros((h * w, 3), np.float32), np.zeros(h * w, np.float32),
-                    np.zeros((h * w, 3), np.float32), np.zeros(h * w, np.float32)]
-            for arr, val in zip(full, (c1, s1, c2, s2)):
-                arr[idx] = val
-            modes = (region, *full)
-        _, c1, s1, c2, s2 = modes
         hid = np.flatnonzero(hole)
+        new = hid[~clustered[hid]]
+        if len(new):
+            m1, _, m2, t2 = colour_modes(np.ascontiguousarray(pixels[:, new].transpose(1, 0, 2)))
+            c1[new], c2[new], s2[new], clustered[new] = m1, m2, t2, True
         fill = cv2.inpaint(np.clip(bg, 0, 255).astype(np.uint8), hole.astype(np.uint8), 5, cv2.INPAINT_TELEA)
         fill = fill.reshape(-1, 3)[hid].astype(np.float32)
         # background and foreground colour histograms of the reliable pixels
-        rel = np.broadcast_to(reliable, far.shape)
+        rel = np.broadcast_to(~hole, far.shape)
         hist_bg = np.bincount(_bin(stack[rel & ~far]), minlength=BINS ** 3) + 1.0
         hist_fg = np.bincount(_bin(stack[rel & far]), minlength=BINS ** 3) + 1.0
         log_ratio = np.log(hist_bg / hist_bg.sum()) - np.log(hist_fg / hist_fg.sum())
@@ -117,21 +113,18 @@ def static_background(stack: np.ndarray, threshold: float = 30.0, reliable_occup
 
         second = (s2[hid] >= min_support) & (score(c2[hid]) > score(c1[hid]))
         chosen = np.where(second[:, None], c2[hid], c1[hid])
-        flat = bg.reshape(-1, 3)
         flat[hid] = chosen
-        bg = flat.reshape(h, w, 3)
         # neither cluster looks like background: the pixel is covered nearly always and its background unknown
         doubt = (log_ratio[_bin(chosen)] < 0) & (np.linalg.norm(chosen - fill, axis=1) > threshold)
         if doubt.any():
             # a cluster too small to be a candidate can still be the background: the sample nearest the
             # filled-in background, when one is near it
             dh = hid[doubt]
-            smp = stack.reshape(n, -1, 3)[:, dh].transpose(1, 0, 2)
+            smp = pixels[:, dh].transpose(1, 0, 2)
             dist = np.linalg.norm(smp - fill[doubt][:, None], axis=2)
             best = dist.argmin(1)
             ok = dist[np.arange(len(dh)), best] < threshold
             flat[dh[ok]] = smp[np.arange(len(dh)), best][ok]
-            bg = flat.reshape(h, w, 3)
             doubt[np.flatnonzero(doubt)[ok]] = False
         unknown = np.zeros(h * w, bool)
         unknown[hid[doubt]] = True
