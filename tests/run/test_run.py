@@ -84,7 +84,7 @@ def test_video_in_mesh_out_and_rerun_reuses(video, tmp_path):
     assert 0.1 < np.ptp(mesh.vertices, axis=0).max() < 0.6
     f, rot = _fscore(out, seq), _rotation_error(out, seq)
     print(f"showme run, no intrinsics given ({st['intrinsics']['source']}): rotation error {rot:.1f} deg, F@5mm {f:.1f}%")
-    # 41-46% with the repaired background (poses/background.py), 32-36% with the plain median (development runs)
+    # `pytest tests/run -s`: 41.1-46.0% with the repaired background (poses/background.py), 31.8-35.8% before it
     assert f > 30
     # SfM on the moving mask pixels only (the estimated masks take in static background): about 7-9 deg,
     # over 20 deg with the static background's features (development runs)
