@@ -134,13 +134,15 @@ def fit_background(seq: Sequence, samples: int = 60, sleeve_rgb=None, estimator:
                           "give masks (masks/*.png) or use --masks gt")
     pick = [ids[int(i)] for i in np.linspace(0, len(ids) - 1, min(samples, len(ids)))]
     stack = np.stack([seq.rgb(f) for f in pick]).astype(np.float32)
-    median = np.median(stack, axis=0)
-    model = BackgroundModel(median, None if sleeve_rgb is None else np.asarray(sleeve_rgb, np.float32))
-    if estimator == "modes":
+    threshold = BackgroundModel.threshold
+    if estimator == "modes":  # the median, repaired (static_background takes the median itself)
         from showme.poses.background import static_background
 
-        model.background, model.unknown, model.info = static_background(stack, model.threshold)
-    bg = model.background
+        bg, unknown, info = static_background(stack, threshold)
+    else:
+        bg, unknown, info = np.median(stack, axis=0), None, {}
+    model = BackgroundModel(bg, None if sleeve_rgb is None else np.asarray(sleeve_rgb, np.float32),
+                            threshold=threshold, info=info, unknown=unknown)
     if sleeve_rgb is None:
         model.sleeve_rgb = estimate_sleeve_color(stack, bg, model.threshold)
     moving = np.mean([np.mean(np.linalg.norm(f - bg, axis=2) > model.threshold) for f in stack])
