@@ -31,11 +31,16 @@ def perturbed(views, rotate):
 
 
 FAST = {"stages": [[48, 120, 1.0], [64, 120, 0.0]], "rays": 1024, "log_every": 1000}
+SDF_FAST = {**FAST, "fine_samples": 16}  # shape tests: 16 sections over the 24-voxel window (one per 1.5 voxels)
+
+
+def fast(method: str) -> dict:
+    return dict(SDF_FAST if method == "sdf" else FAST)
 
 
 @pytest.mark.parametrize("method", ["fdr", "sdf"])
 def test_optimised_methods_reconstruct_a_sphere(sphere_views, method):
-    res = get_method(method, dict(FAST, refine_poses=False)).reconstruct(sphere_views, None)
+    res = get_method(method, dict(fast(method), refine_poses=False)).reconstruct(sphere_views, None)
     r = np.linalg.norm(res.mesh.vertices, axis=1)
     assert abs(np.median(r) - RADIUS) < 0.002
     assert np.percentile(np.abs(r - RADIUS), 90) < 0.005
@@ -44,7 +49,7 @@ def test_optimised_methods_reconstruct_a_sphere(sphere_views, method):
 
 @pytest.mark.parametrize("method", ["fdr", "sdf"])
 def test_optimised_methods_reconstruct_a_box(box_views, method):
-    res = get_method(method, dict(FAST, refine_poses=False)).reconstruct(box_views, None)
+    res = get_method(method, dict(fast(method), refine_poses=False)).reconstruct(box_views, None)
     d = box_surface_distance(res.mesh.vertices)
     assert np.median(d) < 0.002 and np.percentile(d, 90) < 0.006
 
@@ -55,7 +60,7 @@ def test_sdf_pose_refinement_reduces_a_rotation_error(sphere_views, box_views):
 
     rng = np.random.default_rng(0)
     noisy, truth = perturbed(box_views, lambda i, R: rotvec_to_matrix(rng.normal(size=3) * np.radians(1.5)) @ R)
-    conf = dict(FAST, refine_poses=True, lr_pose=2e-3, pose_knot_frames=1, stages=[[48, 200, 1.0], [64, 200, 0.0]])
+    conf = dict(FAST, fine_samples=24, refine_poses=True, lr_pose=2e-3, pose_knot_frames=1, stages=[[48, 200, 1.0], [64, 200, 0.0]])
     res = get_method("sdf", conf).reconstruct(ViewSet("box", noisy), None)
     before = relative_rotation_error([v.cam_from_obj for v in noisy], truth)
     after = relative_rotation_error([res.refined_poses[v.fid] for v in noisy], truth)
@@ -72,7 +77,7 @@ def test_sdf_pose_refinement_on_time_knots_reduces_a_smooth_drift(box_views):
     n = len(box_views.views)
     drift = [rotvec_to_matrix(axis * np.radians(2.0) * np.sin(np.pi * i / (n - 1))) for i in range(n)]
     noisy, truth = perturbed(box_views, lambda i, R: R @ drift[i])
-    conf = dict(FAST, refine_poses=True, lr_pose=2e-3, pose_knot_frames=4, stages=[[48, 200, 1.0], [64, 200, 0.0]])
+    conf = dict(FAST, fine_samples=24, refine_poses=True, lr_pose=2e-3, pose_knot_frames=4, stages=[[48, 200, 1.0], [64, 200, 0.0]])
     res = get_method("sdf", conf).reconstruct(ViewSet("box", noisy), None)
     before = relative_rotation_error([v.cam_from_obj for v in noisy], truth)
     after = relative_rotation_error([res.refined_poses[v.fid] for v in noisy], truth)

@@ -41,7 +41,7 @@ def test_both_colour_models_reconstruct_a_box(box_views, model):
     from .conftest import box_surface_distance
 
     conf = {"stages": [[64, 200, 0.0]], "rays": 1024, "log_every": 1000, "refine_poses": False,
-            "colour_model": model}
+            "colour_model": model, "fine_samples": 16}
     res = get_method("sdf", conf).reconstruct(box_views, None)
     d = box_surface_distance(res.mesh.vertices)
     assert np.median(d) < 0.002 and np.percentile(d, 90) < 0.006

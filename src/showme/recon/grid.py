@@ -149,18 +149,26 @@ def sh_colour(sh, dirs):
     return torch.sigmoid((sh.reshape(-1, 3, 4) * basis[:, None, :]).sum(-1))
 
 
-def eikonal_smoothness(grid: FieldGrid, count: int, generator=None):
-    """Regularisers on ``count`` random lattice cells near the surface: ``(|grad| - 1)^2`` and a Laplacian, both means.
+def eikonal_smoothness(grid: FieldGrid, count: int, generator=None, points=None):
+    """Regularisers on ``count`` lattice vertices near the surface: ``(|grad| - 1)^2`` and a Laplacian, both means.
 
-    Finite differences on the SDF table itself (no double back-propagation).
+    The vertices are drawn uniformly over the lattice, or, with ``points`` (``Px3``, object frame, e.g.
+    where the batch's rays meet the surface), the vertices nearest ``count`` of those points, so that
+    the cells the rendering moves are the ones kept distance-like. Finite differences on the SDF
+    table itself (no double back-propagation).
     """
     import torch
 
     I, J, K = grid.lat.dims
     dev = grid.device
-    ijk = torch.stack([torch.randint(1, max(I - 1, 2), (count,), device=dev, generator=generator),
-                       torch.randint(1, max(J - 1, 2), (count,), device=dev, generator=generator),
-                       torch.randint(1, max(K - 1, 2), (count,), device=dev, generator=generator)], -1)
+    if points is not None and len(points):
+        pick = torch.randint(0, len(points), (count,), device=dev, generator=generator)
+        q = (points[pick].detach() - torch.as_tensor(grid.lat.lo, dtype=points.dtype, device=dev)) / grid.lat.voxel
+        ijk = torch.minimum(q.round().long().clamp_min(1), torch.as_tensor([I - 2, J - 2, K - 2], device=dev))
+    else:
+        ijk = torch.stack([torch.randint(1, max(I - 1, 2), (count,), device=dev, generator=generator),
+                           torch.randint(1, max(J - 1, 2), (count,), device=dev, generator=generator),
+                           torch.randint(1, max(K - 1, 2), (count,), device=dev, generator=generator)], -1)
 
     def at(d):
         q = (ijk + torch.as_tensor(d, device=dev)).clamp_min(0)

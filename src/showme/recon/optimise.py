@@ -90,7 +90,10 @@ class GridSurfaceMethod(ReconMethod):
     by all frames, :mod:`showme.recon.shading`; learning rate ``lr_shading`` [0.01]; with
     ``shading_normal_grad`` [True] the colour loss also reaches the SDF through the normals);
     ``pose_knot_frames`` [1]: 1, a pose correction per view; k > 1, a correction piecewise linear in
-    the frame order with a knot every k views (:mod:`showme.recon.pose_refine`).
+    the frame order with a knot every k views (:mod:`showme.recon.pose_refine`); ``init_band_voxels``
+    [4]: the band of that redistancing; ``reg_points`` [``random``]: where the eikonal and smoothness
+    terms are taken (:meth:`regulariser_points`); ``lr_decay`` [1]: the SDF and colour learning rates
+    cosine-decayed over each stage to that fraction of themselves.
     """
 
     needs_rgb = True
@@ -101,6 +104,8 @@ class GridSurfaceMethod(ReconMethod):
         "lr_colour": 0.05,
         "w_eikonal": 0.1,
         "w_smooth": 0.01,
+        "reg_points": "random",
+        "lr_decay": 1.0,
         "alpha_init": 0.0,
         "refine_poses": False,
         "lr_pose": 1e-3,
@@ -136,7 +141,7 @@ class GridSurfaceMethod(ReconMethod):
         del stack
         lat = Lattice(tuple(hull.lo.tolist()), hull.voxel, tuple(hull.values.shape))
         if self.conf.get("init_redistance", False):
-            init = redistance(-hull.values, hull.voxel, band_voxels=4.0)  # positive outside
+            init = redistance(-hull.values, hull.voxel, band_voxels=float(self.conf.get("init_band_voxels", 4.0)))
         else:
             init = np.clip(-hull.values, -4 * hull.voxel, 4 * hull.voxel)
         model = self.conf.get("colour_model", "view_sh")
@@ -205,6 +210,19 @@ class GridSurfaceMethod(ReconMethod):
         n_cam = (R @ n[..., None])[..., 0]
         return torch.sigmoid(q["sh"]) * sh_shading(n_cam, self.shading).clamp_min(0)[:, None]
 
+    def regulariser_points(self, b: Batch):
+        """Where the eikonal and smoothness terms are taken (``reg_points`` [``random``]): ``None``, random
+        lattice vertices; ``rays``, ``Mx3`` points within ``window_voxels`` [4] of the batch's first
+        surface crossings (closest approaches where a ray misses), the cells the rendering moves."""
+        import torch
+
+        if self.conf.get("reg_points", "random") == "random":
+            return None
+        t_mid = torch.where(b.hit, b.t_hit, b.t_min)
+        half = float(self.conf.get("window_voxels", 4.0)) * self.grid.lat.voxel
+        t = t_mid + (torch.rand(len(t_mid), device=t_mid.device) * 2 - 1) * half
+        return b.o + t[:, None] * b.d
+
     # ------------------------------------------------------------------ loop
     def render_loss(self, b: Batch, progress: float) -> dict:  # pragma: no cover - abstract
         raise NotImplementedError
@@ -213,6 +231,10 @@ class GridSurfaceMethod(ReconMethod):
         import torch
 
         t0 = time.time()
+        where = self.conf.get("reg_points", "random")
+        if where not in ("random", "rays"):
+            raise ShowmeError(f"reg_points must be random or rays, not {where!r}", None,
+                              "use --set reg_points=rays or --set reg_points=random")
         self.setup(views)
         stages = [tuple(s) for s in self.conf["stages"]]
         total = sum(int(s[1]) for s in stages)
@@ -243,9 +265,14 @@ class GridSurfaceMethod(ReconMethod):
                     if refine_now:  # cosine decay over the pose-refining stages (BARF-like schedule)
                         for g in opt_pose.param_groups:
                             g["lr"] = self.conf["lr_pose"] * 0.5 * (1 + math.cos(math.pi * min(done, pose_iters) / pose_iters))
+                    decay = float(self.conf.get("lr_decay", 1.0))
+                    if decay != 1.0:  # cosine from lr_sdf / lr_colour to decay times them over the stage
+                        c = decay + (1 - decay) * 0.5 * (1 + math.cos(math.pi * it / max(int(iters) - 1, 1)))
+                        opt.param_groups[0]["lr"] = self.conf["lr_sdf"] * vox * c
+                        opt.param_groups[1]["lr"] = self.conf["lr_colour"] * c
                     b = self.batch(progress)
                     losses = self.render_loss(b, progress)
-                    eik, lap = eikonal_smoothness(self.grid, int(self.conf["rays"]), gen)
+                    eik, lap = eikonal_smoothness(self.grid, int(self.conf["rays"]), gen, self.regulariser_points(b))
                     loss = (sum(losses.values()) + self.conf["w_eikonal"] * eik + self.conf["w_smooth"] * lap
                             + self.conf["w_pose_prior"] * self.poses.prior(b.view))
                     for o in (opt, opt_dense, opt_pose):

@@ -15,7 +15,18 @@ crossing (or the closest approach); ``fine_samples`` sections within ``window_vo
 NeuS's unbiased opacity ``alpha_i = max((Phi(s f_i) - Phi(s f_i+1)) / Phi(s f_i), 0)``
 (``Phi`` the logistic, ``s`` learned). Losses: L1 colour on hand-object
 rays, binary cross-entropy between accumulated opacity and the mask, eikonal
-and smoothness on the grid. Rays are drawn background/hand/object from
+and smoothness on the grid, taken where the batch's rays meet the surface
+(``reg_points="rays"``: the cells the rendering moves).
+
+Carving what no silhouette carves (a hull is too fat in concavities and where
+no view is edge-on) needs the colour to reach behind the hull's surface: the
+window is 12 voxels each side, the hull is redistanced over as wide a band,
+the opacity transition starts wide (``init_sharpness`` 0.5 per voxel, then
+learned), and the SDF's step is large (0.15 voxel) and cosine-decayed to a tenth
+(``lr_decay``) so the surface settles. Against the 4-voxel window, 2-per-voxel
+start, 0.05-voxel step and random regulariser points before: F@5mm on the
+cracker box 60.4 -> 65.6, the mug 87.4 -> 89.9, the potted meat can 96.9 -> 97.5
+(GT poses and masks; ``benchmarks/bench_recon.py --poses gt --methods sdf-fixed``). Rays are drawn background/hand/object from
 35/35/30% to 10/10/80% over training, and the camera poses are refined with
 the surface (corrections piecewise linear in the frame order, a knot every
 ``pose_knot_frames`` views, since stage-1 errors are drift; see :mod:`showme.recon.pose_refine`).
@@ -42,9 +53,15 @@ class NeuSGrid(GridSurfaceMethod):
         "init_redistance": True,
         "alpha_init": "auto",
         "rays": 1024,
-        "fine_samples": 16,
-        "window_voxels": 4.0,
+        "fine_samples": 40,
+        "window_voxels": 12.0,
+        "lr_sdf": 0.15,
+        "lr_decay": 0.1,
+        "w_eikonal": 1.0,
+        "reg_points": "rays",
         "lr_sharpness": 0.02,
+        "init_sharpness": 0.5,
+        "init_band_voxels": 12.0,
         "w_mask": 0.5,
         "refine_poses": True,
         "lr_pose": 3e-5,
@@ -55,7 +72,7 @@ class NeuSGrid(GridSurfaceMethod):
         import torch
 
         # inverse width of the opacity transition, metres^-1 (log, learned)
-        self.log_s = torch.tensor(math.log(2.0 / self.grid.lat.voxel), device=self.device, requires_grad=True)
+        self.log_s = torch.tensor(math.log(float(self.conf["init_sharpness"]) / self.grid.lat.voxel), device=self.device, requires_grad=True)
 
     def extra_parameter_groups(self) -> list:
         return [{"params": [self.log_s], "lr": self.conf["lr_sharpness"]}]

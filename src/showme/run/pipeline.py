@@ -40,6 +40,11 @@ FOCAL_BAND = (0.87, 1.15)
 # frames are larger than at 30 fps and an image shares fewer inliers with the model (on the 60-frame test
 # video COLMAP's defaults, 100 / 30, broke it into three models of 19, 19 and 13 frames)
 RUN_SFM = {"init_min_num_inliers": 50, "abs_pose_min_num_inliers": 15}
+# sdf as bench_run.py measured it on a 20-s video (520 s in all, F@5mm 35.7%): the narrow window and
+# small steps of before 2026-12-16. sdf's carving defaults (a 12-voxel window of 40 sections) take about
+# twice as long and are measured with GT poses only; the user's settings win
+RUN_SDF = {"fine_samples": 16, "window_voxels": 4.0, "lr_sdf": 0.05, "lr_decay": 1.0, "w_eikonal": 0.1,
+           "reg_points": "random", "init_sharpness": 2.0, "init_band_voxels": 4.0}
 
 EXIT_NO_HAND = 3
 EXIT_STATIC = 4
@@ -344,6 +349,8 @@ def _mesh(seq, poses_path: Path, method: str, out_mesh: Path, conf: dict, rec: R
     from showme.recon.run import reconstruct
     from showme.run.colour import vertex_colours
 
+    if method == "sdf":
+        conf = {**RUN_SDF, **conf}
     key = stage_key(key, method=method, conf=conf)
     if rec.current(stage, key) and out_mesh.is_file() and out_mesh.with_suffix(".glb").is_file():
         _say(f"{'5' if stage == 'preview' else '6'}. {stage}: reusing {out_mesh}")
