@@ -218,10 +218,17 @@ class GridSurfaceMethod(ReconMethod):
 
         if self.conf.get("reg_points", "random") == "random":
             return None
-        t_mid = torch.where(b.hit, b.t_hit, b.t_min)
-        half = float(self.conf.get("window_voxels", 4.0)) * self.grid.lat.voxel
+        t_mid, half = self.render_window(b)
         t = t_mid + (torch.rand(len(t_mid), device=t_mid.device) * 2 - 1) * half
         return b.o + t[:, None] * b.d
+
+    def render_window(self, b: Batch):
+        """Each ray's window: its centre depth ``M`` (the first surface crossing, else the closest
+        approach) and its half-width (metres, ``window_voxels`` [4] voxels)."""
+        import torch
+
+        t_mid = torch.where(b.hit, b.t_hit, b.t_min)
+        return t_mid, float(self.conf.get("window_voxels", 4.0)) * self.grid.lat.voxel
 
     # ------------------------------------------------------------------ loop
     def render_loss(self, b: Batch, progress: float) -> dict:  # pragma: no cover - abstract
@@ -243,6 +250,7 @@ class GridSurfaceMethod(ReconMethod):
         # poses are refined in the first stages and frozen for the last one (unless there is only one)
         pose_stages = max(1, len(stages) - 1) if self.conf["pose_stages"] is None else int(self.conf["pose_stages"])
         pose_iters = max(1, sum(int(s[1]) for s in stages[:pose_stages]))
+        decay = float(self.conf.get("lr_decay", 1.0))
         try:
             for si, (res, iters, blur) in enumerate(stages):
                 if si > 0:
@@ -265,7 +273,6 @@ class GridSurfaceMethod(ReconMethod):
                     if refine_now:  # cosine decay over the pose-refining stages (BARF-like schedule)
                         for g in opt_pose.param_groups:
                             g["lr"] = self.conf["lr_pose"] * 0.5 * (1 + math.cos(math.pi * min(done, pose_iters) / pose_iters))
-                    decay = float(self.conf.get("lr_decay", 1.0))
                     if decay != 1.0:  # cosine from lr_sdf / lr_colour to decay times them over the stage
                         c = decay + (1 - decay) * 0.5 * (1 + math.cos(math.pi * it / max(int(iters) - 1, 1)))
                         opt.param_groups[0]["lr"] = self.conf["lr_sdf"] * vox * c

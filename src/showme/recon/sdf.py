@@ -26,8 +26,9 @@ learned), and the SDF's step is large (0.15 voxel) and cosine-decayed to a tenth
 (``lr_decay``) so the surface settles. Against the 4-voxel window, 2-per-voxel
 start, 0.05-voxel step and random regulariser points before: F@5mm on the
 cracker box 60.4 -> 65.6, the mug 87.4 -> 89.9, the potted meat can 96.9 -> 97.5
-(GT poses and masks; ``benchmarks/bench_recon.py --poses gt --methods sdf-fixed``). Rays are drawn background/hand/object from
-35/35/30% to 10/10/80% over training, and the camera poses are refined with
+(GT poses and masks; ``benchmarks/bench_recon.py --poses gt --methods sdf-fixed``).
+
+Rays are drawn background/hand/object from 35/35/30% to 10/10/80% over training, and the camera poses are refined with
 the surface (corrections piecewise linear in the frame order, a knot every
 ``pose_knot_frames`` views, since stage-1 errors are drift; see :mod:`showme.recon.pose_refine`).
 The refined poses are written beside the mesh.
@@ -98,8 +99,7 @@ class NeuSGrid(GridSurfaceMethod):
         n_f = int(self.conf["fine_samples"])
         M = len(o)
         with torch.no_grad():
-            t_mid = torch.where(b.hit, b.t_hit, b.t_min)  # render around the first crossing, else the closest approach
-            half = self.conf["window_voxels"] * self.grid.lat.voxel
+            t_mid, half = self.render_window(b)  # around the first crossing, else the closest approach
             jitter = (torch.rand(M, 1, device=o.device) - 0.5) * (2 * half / n_f)
             te = t_mid[:, None] + torch.linspace(-half, half, n_f + 1, device=o.device)[None] + jitter
         w, xm = self._weights(o, d, te)
