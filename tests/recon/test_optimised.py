@@ -34,6 +34,11 @@ FAST = {"stages": [[48, 120, 1.0], [64, 120, 0.0]], "rays": 1024, "log_every": 1
 SDF_FAST = {**FAST, "fine_samples": 16}  # shape tests: 16 sections over the 24-voxel window (one per 1.5 voxels)
 
 
+# pose tests: a 200-iteration pose pass, then 200 carving iterations with the poses frozen, both at 64
+SDF_POSES = {**SDF_FAST, "refine_poses": True, "lr_pose": 2e-3, "pose_pass_iterations": 200,
+             "stages": [[64, 200, 0.0]]}
+
+
 def fast(method: str) -> dict:
     return dict(SDF_FAST if method == "sdf" else FAST)
 
@@ -60,7 +65,7 @@ def test_sdf_pose_refinement_reduces_a_rotation_error(sphere_views, box_views):
 
     rng = np.random.default_rng(0)
     noisy, truth = perturbed(box_views, lambda i, R: rotvec_to_matrix(rng.normal(size=3) * np.radians(1.5)) @ R)
-    conf = dict(FAST, fine_samples=24, refine_poses=True, lr_pose=2e-3, pose_knot_frames=1, stages=[[48, 200, 1.0], [64, 200, 0.0]])
+    conf = dict(SDF_POSES, pose_knot_frames=1)
     res = get_method("sdf", conf).reconstruct(ViewSet("box", noisy), None)
     before = relative_rotation_error([v.cam_from_obj for v in noisy], truth)
     after = relative_rotation_error([res.refined_poses[v.fid] for v in noisy], truth)
@@ -77,7 +82,7 @@ def test_sdf_pose_refinement_on_time_knots_reduces_a_smooth_drift(box_views):
     n = len(box_views.views)
     drift = [rotvec_to_matrix(axis * np.radians(2.0) * np.sin(np.pi * i / (n - 1))) for i in range(n)]
     noisy, truth = perturbed(box_views, lambda i, R: R @ drift[i])
-    conf = dict(FAST, fine_samples=24, refine_poses=True, lr_pose=2e-3, pose_knot_frames=4, stages=[[48, 200, 1.0], [64, 200, 0.0]])
+    conf = dict(SDF_POSES, pose_knot_frames=4)
     res = get_method("sdf", conf).reconstruct(ViewSet("box", noisy), None)
     before = relative_rotation_error([v.cam_from_obj for v in noisy], truth)
     after = relative_rotation_error([res.refined_poses[v.fid] for v in noisy], truth)

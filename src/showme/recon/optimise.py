@@ -73,7 +73,8 @@ class Batch:
 class GridSurfaceMethod(ReconMethod):
     """Base of the grid-SDF methods. ``default_conf`` keys shared by all of them:
 
-    ``stages``: list of ``[resolution, iterations, blur_px]`` (coarse to fine);
+    ``stages``: list of ``[resolution, iterations, blur_px]`` (coarse to fine), optionally with a
+    fourth element, a dict of settings that replace the configuration's for that stage;
     ``rays``: rays per batch; ``coarse_samples``: steps of the coarse march;
     ``lr_sdf`` (in voxels per step), ``lr_colour``;
     ``w_eikonal``, ``w_smooth``; ``alpha_init``: the visual hull's alpha for the
@@ -222,6 +223,23 @@ class GridSurfaceMethod(ReconMethod):
         t = t_mid + (torch.rand(len(t_mid), device=t_mid.device) * 2 - 1) * half
         return b.o + t[:, None] * b.d
 
+    def stage_plan(self) -> list[tuple[int, int, float, dict]]:
+        """The stages to run: ``(resolution, iterations, blur_px, overrides)``; ``overrides`` replace
+        keys of the configuration for that stage. The base plan is ``stages`` with no overrides (a
+        fourth element of a ``stages`` entry, a dict, gives them)."""
+        return [(int(s[0]), int(s[1]), float(s[2]), dict(s[3]) if len(s) > 3 else {}) for s in self.conf["stages"]]
+
+    def pose_stage_count(self, plan: list) -> int:
+        """How many stages of ``plan``, from the first, refine the poses (``pose_stages``; None: all
+        but the last, unless there is only one)."""
+        if self.conf["pose_stages"] is None:
+            return max(1, len(plan) - 1)
+        return int(self.conf["pose_stages"])
+
+    def begin_stage(self, changed: bool) -> None:
+        """Hook at the start of every stage after the first; ``changed``: its configuration differs
+        from the previous stage's."""
+
     def render_window(self, b: Batch):
         """Each ray's window: its centre depth ``M`` (the first surface crossing, else the closest
         approach) and its half-width (metres, ``window_voxels`` [4] voxels)."""
@@ -242,19 +260,32 @@ class GridSurfaceMethod(ReconMethod):
         if where not in ("random", "rays"):
             raise ShowmeError(f"reg_points must be random or rays, not {where!r}", None,
                               "use --set reg_points=rays or --set reg_points=random")
+        base_conf = self.conf
+        stages = self.stage_plan()
+        for res, iters, blur, overrides in stages:
+            unknown = sorted(set(overrides) - set(self.default_conf) - {"stages"})
+            if unknown:
+                raise ShowmeError(f"unknown setting(s) {unknown} in a stage of method '{self.name}'", None,
+                                  f"use some of {sorted(self.default_conf)}")
+        self.conf = {**base_conf, **stages[0][3]}
         self.setup(views)
-        stages = [tuple(s) for s in self.conf["stages"]]
         total = sum(int(s[1]) for s in stages)
         done, interrupted, history = 0, False, []
         gen = torch.Generator(device=self.device).manual_seed(int(self.conf["seed"]))
         # poses are refined in the first stages and frozen for the last one (unless there is only one)
-        pose_stages = max(1, len(stages) - 1) if self.conf["pose_stages"] is None else int(self.conf["pose_stages"])
+        pose_stages = self.pose_stage_count(stages)
         pose_iters = max(1, sum(int(s[1]) for s in stages[:pose_stages]))
         decay = float(self.conf.get("lr_decay", 1.0))
         try:
-            for si, (res, iters, blur) in enumerate(stages):
+            for si, (res, iters, blur, overrides) in enumerate(stages):
                 if si > 0:
-                    self.grid = self.grid.resampled(Lattice.over_box(self.lo, self.hi, int(res)))
+                    lat = Lattice.over_box(self.lo, self.hi, int(res))
+                    same = (lat.dims == self.grid.lat.dims and math.isclose(lat.voxel, self.grid.lat.voxel, rel_tol=1e-9)
+                            and np.allclose(lat.lo, self.grid.lat.lo, rtol=0, atol=1e-9))
+                    if not same:  # a stage at the same resolution goes on with the same field
+                        self.grid = self.grid.resampled(lat)
+                    previous, self.conf = self.conf, {**base_conf, **overrides}
+                    self.begin_stage(self.conf != previous)
                 self.set_blur(float(blur))
                 vox = self.grid.lat.voxel
                 opt = torch.optim.SparseAdam([
@@ -304,6 +335,8 @@ class GridSurfaceMethod(ReconMethod):
             interrupted = True
             logger.warning("%s: %s interrupted after %d/%d iterations; extracting the surface so far",
                            views.sequence, self.name, done, total)
+        finally:
+            self.conf = base_conf
         mesh = field_to_mesh(-self.grid.sdf_volume(), np.asarray(self.grid.lat.lo), self.grid.lat.voxel)
         refined = None
         info = {"iterations": done, "box": [self.lo.tolist(), self.hi.tolist()], "history": history,

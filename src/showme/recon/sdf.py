@@ -28,10 +28,13 @@ start, 0.05-voxel step and random regulariser points before: F@5mm on the
 cracker box 60.4 -> 65.6, the mug 87.4 -> 89.9, the potted meat can 96.9 -> 97.5
 (GT poses and masks; ``benchmarks/bench_recon.py --poses gt --methods sdf-fixed``).
 
-Rays are drawn background/hand/object from 35/35/30% to 10/10/80% over training, and the camera poses are refined with
-the surface (corrections piecewise linear in the frame order, a knot every
-``pose_knot_frames`` views, since stage-1 errors are drift; see :mod:`showme.recon.pose_refine`).
-The refined poses are written beside the mesh.
+Rays are drawn background/hand/object from 35/35/30% to 10/10/80% over training. The camera poses
+are refined (corrections piecewise linear in the frame order, a knot every ``pose_knot_frames``
+views, since stage-1 errors are drift; see :mod:`showme.recon.pose_refine`) in a pose pass before
+the carving: ``pose_pass_iterations`` with the narrow window, sharp start and small steps of before
+(``pose_pass``), then the carving stage with the poses frozen. Refined with the carving settings
+themselves, the poses absorbed the moving surface: on two bench sequences the rotation error rose
+from 0.287 to 0.392 degrees. The refined poses are written beside the mesh.
 """
 
 from __future__ import annotations
@@ -67,7 +70,37 @@ class NeuSGrid(GridSurfaceMethod):
         "refine_poses": True,
         "lr_pose": 3e-5,
         "pose_knot_frames": 10,
+        "pose_pass_iterations": 1000,
+        "pose_pass": {"fine_samples": 16, "window_voxels": 4.0, "lr_sdf": 0.05, "lr_decay": 1.0,
+                      "w_eikonal": 0.1, "reg_points": "random", "init_sharpness": 2.0},
     }
+
+    def stage_plan(self) -> list:
+        """With ``refine_poses``, a pose pass first: ``pose_pass_iterations`` at the first stage's
+        resolution and blur with the ``pose_pass`` settings (a narrow window, a sharp start and small
+        SDF steps, so that the surface stays near the hull while the poses move); the stages after it
+        carve with the poses frozen (:meth:`pose_stage_count`). ``pose_pass_iterations`` 0: no pass,
+        the poses refined in the stages themselves (``pose_stages``)."""
+        plan = super().stage_plan()
+        n = int(self.conf.get("pose_pass_iterations", 0))
+        if self.conf["refine_poses"] and n > 0:
+            plan.insert(0, (plan[0][0], n, plan[0][2], dict(self.conf.get("pose_pass", {}))))
+        return plan
+
+    def pose_stage_count(self, plan: list) -> int:
+        """With a pose pass and ``pose_stages`` None, the pass alone refines the poses."""
+        has_pass = self.conf["refine_poses"] and int(self.conf.get("pose_pass_iterations", 0)) > 0
+        if self.conf["pose_stages"] is None and has_pass:
+            return 1
+        return super().pose_stage_count(plan)
+
+    def begin_stage(self, changed: bool) -> None:
+        """A stage with other settings starts from its own ``init_sharpness``."""
+        import torch
+
+        if changed:
+            with torch.no_grad():
+                self.log_s.fill_(math.log(float(self.conf["init_sharpness"]) / self.grid.lat.voxel))
 
     def extra_setup(self) -> None:
         import torch

@@ -44,7 +44,8 @@ RUN_SFM = {"init_min_num_inliers": 50, "abs_pose_min_num_inliers": 15}
 # small steps of before 2026-12-16. sdf's carving defaults (a 12-voxel window of 40 sections) take about
 # twice as long and are measured with GT poses only; the user's settings win
 RUN_SDF = {"fine_samples": 16, "window_voxels": 4.0, "lr_sdf": 0.05, "lr_decay": 1.0, "w_eikonal": 0.1,
-           "reg_points": "random", "init_sharpness": 2.0, "init_band_voxels": 4.0}
+           "reg_points": "random", "init_sharpness": 2.0, "init_band_voxels": 4.0,
+           "pose_pass_iterations": 0}
 
 EXIT_NO_HAND = 3
 EXIT_STATIC = 4
