@@ -118,8 +118,11 @@ def synthetic(args) -> dict:
                       f"{res['fscore_2mm']:6.1f} {res['seconds'] or 0:6.0f} s", flush=True)
                 if name == "sdf" and rec is not None and rec.get("refined_poses"):
                     refined = read_poses(refined_poses_path(mesh)).poses
-                    refinement[source].append((rotation_error(poses.poses, seq, poses.metric_scale),
-                                               rotation_error(refined, seq, poses.metric_scale)))
+                    pair = (rotation_error(poses.poses, seq, poses.metric_scale),
+                            rotation_error(refined, seq, poses.metric_scale))
+                    refinement[source].append(pair)
+                    print(f"  {seq.seq_id} {source:8s} {name:9s} rotation error {pair[0]:.3f} -> {pair[1]:.3f} deg "
+                          "(pose refinement)", flush=True)
     print_tables(results, refinement, len(seqs))
     return {f"{s}/{m}": v for (s, m), v in results.items()}
 

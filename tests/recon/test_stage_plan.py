@@ -52,7 +52,7 @@ def test_sdf_poses_do_not_move_after_the_pose_pass(box_views, monkeypatch):
     def snapshot(self, changed):
         snapshots.append(self.poses.refined().copy())
         real(self, changed)
-        sharpness.append(float(self.log_s.exp()) * self.grid.lat.voxel)
+        sharpness.append(float(self.log_s.detach().exp()) * self.grid.lat.voxel)
 
     monkeypatch.setattr(NeuSGrid, "begin_stage", snapshot)
     conf = dict(SDF_SMALL, refine_poses=True, lr_pose=2e-3, pose_knot_frames=1, pose_pass_iterations=20,
