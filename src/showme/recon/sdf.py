@@ -34,7 +34,9 @@ views, since stage-1 errors are drift; see :mod:`showme.recon.pose_refine`) in a
 the carving: ``pose_pass_iterations`` with the narrow window, sharp start and small steps of before
 (``pose_pass``), then the carving stage with the poses frozen. Refined with the carving settings
 themselves, the poses absorbed the moving surface: on two bench sequences the rotation error rose
-from 0.287 to 0.392 degrees. The refined poses are written beside the mesh.
+from 0.287 to 0.392 degrees; with the pass it falls, over the 12, from 0.695 to 0.666 (lower on 8;
+``bench_recon.py --poses hybrid-depthmasks --estimated-masks depth --methods sdf``). The refined poses
+are written beside the mesh.
 """
 
 from __future__ import annotations
