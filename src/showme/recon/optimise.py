@@ -263,7 +263,7 @@ class GridSurfaceMethod(ReconMethod):
         base_conf = self.conf
         stages = self.stage_plan()
         for res, iters, blur, overrides in stages:
-            unknown = sorted(set(overrides) - set(self.default_conf) - {"stages"})
+            unknown = sorted(set(overrides) - set(self.default_conf))
             if unknown:
                 raise ShowmeError(f"unknown setting(s) {unknown} in a stage of method '{self.name}'", None,
                                   f"use some of {sorted(self.default_conf)}")
@@ -279,11 +279,7 @@ class GridSurfaceMethod(ReconMethod):
         try:
             for si, (res, iters, blur, overrides) in enumerate(stages):
                 if si > 0:
-                    lat = Lattice.over_box(self.lo, self.hi, int(res))
-                    same = (lat.dims == self.grid.lat.dims and math.isclose(lat.voxel, self.grid.lat.voxel, rel_tol=1e-9)
-                            and np.allclose(lat.lo, self.grid.lat.lo, rtol=0, atol=1e-9))
-                    if not same:  # a stage at the same resolution goes on with the same field
-                        self.grid = self.grid.resampled(lat)
+                    self.grid = self.grid.resampled(Lattice.over_box(self.lo, self.hi, int(res)))
                     previous, self.conf = self.conf, {**base_conf, **overrides}
                     self.begin_stage(self.conf != previous)
                 self.set_blur(float(blur))

@@ -84,15 +84,18 @@ class NeuSGrid(GridSurfaceMethod):
         carve with the poses frozen (:meth:`pose_stage_count`). ``pose_pass_iterations`` 0: no pass,
         the poses refined in the stages themselves (``pose_stages``)."""
         plan = super().stage_plan()
-        n = int(self.conf.get("pose_pass_iterations", 0))
-        if self.conf["refine_poses"] and n > 0:
-            plan.insert(0, (plan[0][0], n, plan[0][2], dict(self.conf.get("pose_pass", {}))))
+        if self.has_pose_pass:
+            plan.insert(0, (plan[0][0], int(self.conf["pose_pass_iterations"]), plan[0][2],
+                            dict(self.conf["pose_pass"])))
         return plan
+
+    @property
+    def has_pose_pass(self) -> bool:
+        return bool(self.conf["refine_poses"]) and int(self.conf["pose_pass_iterations"]) > 0
 
     def pose_stage_count(self, plan: list) -> int:
         """With a pose pass and ``pose_stages`` None, the pass alone refines the poses."""
-        has_pass = self.conf["refine_poses"] and int(self.conf.get("pose_pass_iterations", 0)) > 0
-        if self.conf["pose_stages"] is None and has_pass:
+        if self.conf["pose_stages"] is None and self.has_pose_pass:
             return 1
         return super().pose_stage_count(plan)
 

@@ -31,6 +31,7 @@ import numpy as np
 from showme.errors import ShowmeError
 from showme.hashing import settings_digest
 from showme.log import logger
+from showme.recon.sdf import NeuSGrid
 
 DEFAULT_HFOV_DEG = 70.0
 # SfM's free focal length replaces the default only within this factor of it
@@ -40,12 +41,10 @@ FOCAL_BAND = (0.87, 1.15)
 # frames are larger than at 30 fps and an image shares fewer inliers with the model (on the 60-frame test
 # video COLMAP's defaults, 100 / 30, broke it into three models of 19, 19 and 13 frames)
 RUN_SFM = {"init_min_num_inliers": 50, "abs_pose_min_num_inliers": 15}
-# sdf as bench_run.py measured it on a 20-s video (520 s in all, F@5mm 35.7%): the narrow window and
-# small steps of before 2026-12-16. sdf's carving defaults (a 12-voxel window of 40 sections) take about
-# twice as long and are measured with GT poses only; the user's settings win
-RUN_SDF = {"fine_samples": 16, "window_voxels": 4.0, "lr_sdf": 0.05, "lr_decay": 1.0, "w_eikonal": 0.1,
-           "reg_points": "random", "init_sharpness": 2.0, "init_band_voxels": 4.0,
-           "pose_pass_iterations": 0}
+# sdf as bench_run.py measured it on a 20-s video (520 s in all, F@5mm 35.7%): one stage with the narrow
+# window and small steps of before 2026-12-16 (those of sdf's pose pass), the poses refined in it. sdf's
+# defaults (that pass, then the carving) take about twice as long; the user's settings win
+RUN_SDF = {**NeuSGrid.default_conf["pose_pass"], "init_band_voxels": 4.0, "pose_pass_iterations": 0}
 
 EXIT_NO_HAND = 3
 EXIT_STATIC = 4
