@@ -13,7 +13,10 @@ from showme.cli import app
 from showme.run.pipeline import EXIT_NO_HAND, EXIT_STATIC, RunConfig, run_pipeline
 
 runner = CliRunner()
-FPS = 6.0  # 60 frames = 10 s of the generator's motion: about two turns of the object
+FPS = 12.0  # 60 frames = 5 s of the generator's motion: about one turn of the object
+# a wide-angle camera (0.7 x the release camera's focal length, a 91 deg horizontal field of view, the object
+# held 0.7 x as far away), so that the default intrinsics (70 deg) are 45% off and perspective is strong
+FOCAL_SCALE = 0.7
 
 
 def _write_video(path, frames, fps=FPS):
@@ -29,14 +32,15 @@ def _write_video(path, frames, fps=FPS):
 
 @pytest.fixture(scope="module")
 def video(tmp_path_factory):
-    """A 60-frame 480x270 mp4 of a synthetic sequence (cracker box, power grasp, photo background)."""
+    """A 60-frame 480x270 mp4 of a synthetic sequence (cracker box, power grasp, photo background) seen by a
+    wide-angle camera."""
     from showme.data import open_sequence
     from showme.synth.generate import HAND_SHAPES, SequenceSpec, SynthConfig, generate_dataset
 
     d = tmp_path_factory.mktemp("video")
     cfg = SynthConfig(sequences=1, frames=60, width=480, height=270, fps=FPS, depth_noise=False, motion_blur=False,
                       background="photo",
-                      specs=[SequenceSpec("003_cracker_box", "textured", "power", HAND_SHAPES[0], 1, 0)])
+                      focal_scale=FOCAL_SCALE, specs=[SequenceSpec("003_cracker_box", "textured", "power", HAND_SHAPES[0], 1, 0)])
     (seq_dir,) = generate_dataset(d / "data", cfg)
     seq = open_sequence(seq_dir)
     return _write_video(d / "video.mp4", [seq.rgb(f) for f in seq.frame_ids]), seq
@@ -63,10 +67,22 @@ def _rotation_error(out, seq) -> float:
     return evaluate_rigid(est, seq.gt_poses(), metric_scale=pf.metric_scale)["rot_err_deg"]
 
 
-def test_video_in_mesh_out_and_rerun_reuses(video, tmp_path):
+@pytest.fixture(scope="module")
+def default_run(video, tmp_path_factory):
+    """``showme run`` (vh) of the video with no intrinsics given: (output folder, run record, F@5mm, rotation
+    error in degrees)."""
     path, seq = video
-    out = tmp_path / "out"
+    out = tmp_path_factory.mktemp("default_run") / "out"
     rec = run_pipeline(path, out, RunConfig(recon="vh", preview=False))
+    f, rot = _fscore(out, seq), _rotation_error(out, seq)
+    print(f"\nshowme run, no intrinsics given ({rec['stages']['intrinsics']['source']}): "
+          f"rotation error {rot:.1f} deg, F@5mm {f:.1f}%")
+    return out, rec, f, rot
+
+
+def test_video_in_mesh_out_and_rerun_reuses(video, default_run):
+    path, seq = video
+    out, rec, f, rot = default_run
     st = rec["stages"]
     assert st["import"]["frames"] == 60 and st["masks"]["source"].startswith("static-background")
     assert st["intrinsics"]["source"].startswith(("default", "refined"))
@@ -82,18 +98,14 @@ def test_video_in_mesh_out_and_rerun_reuses(video, tmp_path):
     assert colours.std() > 5  # coloured from the frames, not one flat grey
     # metric scale from the hand: about the size of the scan (cracker box and hand, ~25 cm)
     assert 0.1 < np.ptp(mesh.vertices, axis=0).max() < 0.6
-    f, rot = _fscore(out, seq), _rotation_error(out, seq)
-    print(f"showme run, no intrinsics given ({st['intrinsics']['source']}): rotation error {rot:.1f} deg, F@5mm {f:.1f}%")
-    # `pytest tests/run -s`: 41.1-46.0% with the repaired background (poses/background.py), 31.8-35.8% before it
+    # `pytest tests/run -s`: F@5mm 47.9-49.9%, rotation error 6.1-6.3 deg (with three development runs)
     assert f > 30
-    # SfM on the moving mask pixels only (the estimated masks take in static background): about 7-9 deg,
-    # over 20 deg with the static background's features (development runs)
     assert rot < 15
     again = run_pipeline(path, out, RunConfig(recon="vh", preview=False))
     assert again["stages"]["mesh"]["seconds"] == st["mesh"]["seconds"]  # nothing redone
 
 
-def test_true_intrinsics_are_used(video, tmp_path):
+def test_true_intrinsics_score_higher(video, default_run, tmp_path):
     path, seq = video
     K = seq.intrinsics()
     out = tmp_path / "out"
@@ -104,8 +116,12 @@ def test_true_intrinsics_are_used(video, tmp_path):
     assert rec["stages"]["intrinsics"]["source"] == "given"
     assert rec["stages"]["intrinsics"]["fx"] == pytest.approx(K.fx)
     f, rot = _fscore(out, seq), _rotation_error(out, seq)
-    print(f"showme run, true intrinsics: rotation error {rot:.1f} deg, F@5mm {f:.1f}%")
-    assert f > 30 and rot < 15
+    f0, rot0 = default_run[2], default_run[3]
+    print(f"\nshowme run, true intrinsics: rotation error {rot:.1f} deg, F@5mm {f:.1f}% "
+          f"(no intrinsics given: {rot0:.1f} deg, {f0:.1f}%)")
+    # four runs (three development runs and `pytest tests/run -s`): 57.2-58.4% against 47.9-49.9% without
+    # them, rotation error 3.4-6.0 against 6.1-6.3 deg
+    assert f > f0 and f > 30 and rot < 15
 
 
 def test_unreadable_video(tmp_path):
