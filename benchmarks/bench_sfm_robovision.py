@@ -9,7 +9,10 @@ With --tracks it prints instead why a scene fails to chain: for each ring neighb
 matches (ratio test) that the calibration's epipolar geometry confirms (Sampson error under 2 px), and
 the three-view tracks through the middle view of each neighbour triplet (a keypoint of view i+1 with a
 confirmed match in both i and i+2): the incremental mapper registers view i+2 only from such tracks.
-Descriptors rotation-invariant (as COLMAP's default) and upright (the ring's cameras are upright).
+Descriptors rotation-invariant (as COLMAP's default) and upright (the ring's cameras are upright). For
+the rotation-invariant ones it also prints how many nearest-neighbour matches (ratio of the two nearest
+distances under 0.8, under 0.95, any) the calibration confirms, against the count that chance confirms
+(the same matches with view j's keypoints shuffled).
 
 Run: .venv/bin/python benchmarks/bench_sfm_robovision.py [ROBOVISION_DIR] [--tracks]
 """
@@ -22,26 +25,51 @@ import time
 from pathlib import Path
 
 
-def confirmed_matches(kd, seq, poses, fids, i, j, ratio=0.8):
-    """``{keypoint of view i: keypoint of view j}`` for the ratio-test matches within 2 px (Sampson) of
-    the calibration's epipolar geometry."""
-    import cv2
+def sampson_px(seq, poses, fids, i, j, p1, p2):
+    """Sampson distance (pixels) of the point pairs ``p1[k] <-> p2[k]`` (Kx2, views i and j) to the
+    calibration's epipolar geometry."""
     import numpy as np
 
     T = poses[fids[j]] @ np.linalg.inv(poses[fids[i]])
     t = T[:3, 3]
     E = np.array([[0, -t[2], t[1]], [t[2], 0, -t[0]], [-t[1], t[0], 0]]) @ T[:3, :3]
     F = np.linalg.inv(seq.intrinsics(fids[j]).K).T @ E @ np.linalg.inv(seq.intrinsics(fids[i]).K)
-    (p1, d1), (p2, d2) = kd[i], kd[j]
-    knn = cv2.BFMatcher().knnMatch(d1, d2, k=2)
+    x1, x2 = np.c_[p1, np.ones(len(p1))], np.c_[p2, np.ones(len(p2))]
+    l2, l1 = x1 @ F.T, x2 @ F
+    return np.abs(np.sum(x2 * l2, 1)) / np.sqrt(l2[:, 0] ** 2 + l2[:, 1] ** 2 + l1[:, 0] ** 2 + l1[:, 1] ** 2)
+
+
+def nearest_matches(kd, i, j):
+    """The nearest neighbour in view j of each descriptor of view i: (index in i, index in j, ratio of the
+    nearest to the second-nearest distance)."""
+    import cv2
+    import numpy as np
+
+    knn = cv2.BFMatcher().knnMatch(kd[i][1], kd[j][1], k=2)
     a = np.array([m.queryIdx for m, _ in knn])
     b = np.array([m.trainIdx for m, _ in knn])
     r = np.array([m.distance / max(n.distance, 1e-9) for m, n in knn])
-    x1, x2 = np.c_[p1[a], np.ones(len(a))], np.c_[p2[b], np.ones(len(b))]
-    l2, l1 = x1 @ F.T, x2 @ F
-    s = np.abs(np.sum(x2 * l2, 1)) / np.sqrt(l2[:, 0] ** 2 + l2[:, 1] ** 2 + l1[:, 0] ** 2 + l1[:, 1] ** 2)
-    ok = (s < 2.0) & (r < ratio)
+    return a, b, r
+
+
+def confirmed_matches(kd, seq, poses, fids, i, j, ratio=0.8):
+    """``{keypoint of view i: keypoint of view j}`` for the ratio-test matches within 2 px (Sampson) of
+    the calibration's epipolar geometry."""
+    a, b, r = nearest_matches(kd, i, j)
+    ok = (sampson_px(seq, poses, fids, i, j, kd[i][0][a], kd[j][0][b]) < 2.0) & (r < ratio)
     return dict(zip(a[ok].tolist(), b[ok].tolist()))
+
+
+def match_precision(kd, seq, poses, fids, i, j, ratios=(0.8, 0.95, 1.01), seed=0) -> list[tuple[int, int, int]]:
+    """For each ratio threshold: (nearest-neighbour matches kept, those the calibration confirms, those it
+    confirms after the matches of view j are shuffled: the count that chance alone gives)."""
+    import numpy as np
+
+    a, b, r = nearest_matches(kd, i, j)
+    s = sampson_px(seq, poses, fids, i, j, kd[i][0][a], kd[j][0][b])
+    chance = sampson_px(seq, poses, fids, i, j, kd[i][0][a], kd[j][0][np.random.default_rng(seed).permutation(b)])
+    return [(int((r < t).sum()), int(((r < t) & (s < 2.0)).sum()), int(((r < t) & (chance < 2.0)).sum()))
+            for t in ratios]
 
 
 def track_diagnostic(data_dir) -> None:
@@ -78,6 +106,12 @@ def track_diagnostic(data_dir) -> None:
                   f"{sum(pairs):5d} (min {min(pairs):3d})  three-view tracks {sum(triplets):4d} "
                   f"(min {min(triplets):2d} at views {int(np.argmin(triplets)) + 1}-{int(np.argmin(triplets)) + 3})",
                   flush=True)
+            if not upright:
+                # how many of the nearest-neighbour matches are right at all, against what chance confirms
+                prec = np.array([match_precision(kd, seq, poses, fids, i, (i + 1) % n) for i in range(n)]).sum(0)
+                print(f"{'':22s} {'':18s} nearest-neighbour matches over the 12 pairs, confirmed / chance: " + ", ".join(
+                    f"ratio < {t:g}: {m} kept, {ok} ({100 * ok / max(m, 1):.1f}%) / {c} ({100 * c / max(m, 1):.1f}%)"
+                    for t, (m, ok, c) in zip((0.8, 0.95, 1.01), prec)), flush=True)
 
 
 def main() -> None:
