@@ -24,6 +24,33 @@ def test_a_stage_override_applies_to_that_stage_only(sphere_views):
     assert frozen.conf["lr_sdf"] == moved.conf["lr_sdf"] > 0
 
 
+def test_each_stage_decays_its_step_by_its_own_lr_decay(sphere_views, monkeypatch):
+    """A stage's ``lr_decay`` applies to that stage: a stage without one keeps a constant SDF step even
+    after a stage that decays (sdf's carving after its pose pass is the reverse case)."""
+    import torch
+
+    steps = []
+    real = torch.optim.SparseAdam.step
+
+    def record(self, *a, **k):
+        steps.append(self.param_groups[0]["lr"])
+        return real(self, *a, **k)
+
+    monkeypatch.setattr(torch.optim.SparseAdam, "step", record)
+    m = get_method("fdr", dict(SMALL, lr_decay=1.0, stages=[[32, 10, 0.0, {"lr_decay": 0.1}], [32, 10, 0.0]]))
+    m.reconstruct(sphere_views, None)
+    first, second = np.array(steps[:10]), np.array(steps[10:])
+    assert len(steps) == 20
+    assert first[-1] == pytest.approx(0.1 * first[0]) and np.all(np.diff(first) < 0)
+    assert np.all(second == first[0])  # the configuration's lr_decay 1: no decay
+    steps.clear()
+    m = get_method("fdr", dict(SMALL, lr_decay=0.1, stages=[[32, 10, 0.0, {"lr_decay": 1.0}], [32, 10, 0.0]]))
+    m.reconstruct(sphere_views, None)
+    first, second = np.array(steps[:10]), np.array(steps[10:])
+    assert np.all(first == first[0])
+    assert second[0] == pytest.approx(first[0]) and second[-1] == pytest.approx(0.1 * first[0])
+
+
 def test_an_unknown_setting_in_a_stage_is_a_clear_error(sphere_views):
     with pytest.raises(ShowmeError, match="lr_sfd"):
         get_method("fdr", dict(SMALL, stages=[[32, 10, 0.0, {"lr_sfd": 0.0}]])).reconstruct(sphere_views, None)

@@ -275,10 +275,6 @@ class GridSurfaceMethod(ReconMethod):
         # poses are refined in the first stages and frozen for the last one (unless there is only one)
         pose_stages = self.pose_stage_count(stages)
         pose_iters = max(1, sum(int(s[1]) for s in stages[:pose_stages]))
-        # read once, from the first stage: a later stage's own lr_decay is not applied (with sdf's pose
-        # pass, whose lr_decay is 1, the carving runs at a constant step; the 2026-12-16 estimated-pose
-        # figures were measured so). Reading it per stage is the fix, to be re-measured with it
-        decay = float(self.conf.get("lr_decay", 1.0))
         try:
             for si, (res, iters, blur, overrides) in enumerate(stages):
                 if si > 0:
@@ -287,6 +283,7 @@ class GridSurfaceMethod(ReconMethod):
                     self.begin_stage(self.conf != previous)
                 self.set_blur(float(blur))
                 vox = self.grid.lat.voxel
+                decay = float(self.conf.get("lr_decay", 1.0))  # each stage's own (sdf: 1 in the pose pass)
                 opt = torch.optim.SparseAdam([
                     {"params": [self.grid.sdf.weight], "lr": self.conf["lr_sdf"] * vox},
                     {"params": [self.grid.colour.weight], "lr": self.conf["lr_colour"]}])
