@@ -9,7 +9,8 @@ texture class; then, for `sdf`, the rotation error of its input poses before and
 refinement. With GT poses the meshes are scored as they are (align none); with estimated poses
 after the trajectory's alignment to GT refined by ICP (align icp), as the paper did. A strict
 visual hull (vh with alpha = 0) is printed as a reference row, and with GT poses `sdf` also
-runs without its pose refinement (`sdf-fixed`), since exact poses need none. With --robovision, the three real
+runs without its pose refinement (`sdf-fixed`), since exact poses need none; `--methods sdf-decay` is
+`sdf` with its carving after the pose pass decaying its step as the carving without a pass does. With --robovision, the three real
 scenes of ../shared/data/robovision are reconstructed from their calibration (masks splatted
 from the reference cloud) and scored against the reference at 1 and 2 mm.
 
@@ -29,7 +30,10 @@ from pathlib import Path
 import numpy as np
 
 SHARED = Path(__file__).resolve().parents[2] / "shared"
-REFERENCE = {"vh-strict": ("vh", {"alpha": 0}), "sdf-fixed": ("sdf", {"refine_poses": False})}
+REFERENCE = {"vh-strict": ("vh", {"alpha": 0}), "sdf-fixed": ("sdf", {"refine_poses": False}),
+             # the carving after the pose pass with the configuration's step decay (to a tenth), not sdf's
+             # constant step there
+             "sdf-decay": ("sdf", {"carving_after_pass": {}})}
 
 
 def method_and_conf(name: str):

@@ -60,7 +60,10 @@ def test_sdf_plans_a_pose_pass_only_when_it_refines_poses():
     pass_conf = {"window_voxels": 3.0}
     m = get_method("sdf", {"stages": [[96, 500, 1.0]], "pose_pass_iterations": 300, "pose_pass": pass_conf})
     plan = m.stage_plan()
-    assert plan == [(96, 300, 1.0, pass_conf), (96, 500, 1.0, {})]
+    assert plan == [(96, 300, 1.0, pass_conf), (96, 500, 1.0, {"lr_decay": 1.0})]  # carving_after_pass
+    own = get_method("sdf", {"stages": [[96, 500, 1.0, {"lr_decay": 0.5}]], "carving_after_pass": {"lr_decay": 1.0,
+                                                                                                    "w_mask": 0.2}})
+    assert own.stage_plan()[1] == (96, 500, 1.0, {"lr_decay": 0.5, "w_mask": 0.2})  # the stage's own win
     assert m.pose_stage_count(plan) == 1
     fixed = get_method("sdf", {"stages": [[96, 500, 1.0]], "refine_poses": False})
     assert fixed.stage_plan() == [(96, 500, 1.0, {})]

@@ -35,7 +35,9 @@ the carving: ``pose_pass_iterations`` with the narrow window, sharp start and sm
 (``pose_pass``), then the carving stage with the poses frozen. Refined with the carving settings
 themselves, the poses absorbed the moving surface: on two bench sequences the rotation error rose
 from 0.287 to 0.392 degrees; with the pass it falls, over the 12, from 0.695 to 0.666 (lower on 8;
-``bench_recon.py --poses hybrid-depthmasks --estimated-masks depth --methods sdf``). The refined poses
+``bench_recon.py --poses hybrid-depthmasks --estimated-masks depth --methods sdf``). After the pass
+the carving keeps a constant step (``carving_after_pass``): from those poses F@5mm 83.7 and F@2mm 61.6,
+against 83.3 and 62.4 with the decay to a tenth (``--methods sdf-decay``), a draw. The refined poses
 are written beside the mesh.
 """
 
@@ -78,16 +80,24 @@ class NeuSGrid(GridSurfaceMethod):
         "pose_pass_iterations": 1000,
         "pose_pass": {"fine_samples": 16, "window_voxels": 4.0, "lr_sdf": 0.05, "lr_decay": 1.0,
                       "w_eikonal": 0.1, "reg_points": "random", "init_sharpness": 2.0},
+        # settings of the carving stages after a pose pass (a stage's own overrides win): a constant SDF
+        # step there. From the 12 bench sequences' estimated poses it scores F@5mm 83.7 / F@2mm 61.6,
+        # the decay to a tenth that the carving without a pass has 83.3 / 62.4 (bench_recon.py
+        # --methods sdf / sdf-decay): a draw, and the constant step is what the published figures used
+        "carving_after_pass": {"lr_decay": 1.0},
     }
 
     def stage_plan(self) -> list:
         """With ``refine_poses``, a pose pass first: ``pose_pass_iterations`` at the first stage's
         resolution and blur with the ``pose_pass`` settings (a narrow window, a sharp start and small
         SDF steps, so that the surface stays near the hull while the poses move); the stages after it
-        carve with the poses frozen (:meth:`pose_stage_count`). ``pose_pass_iterations`` 0: no pass,
-        the poses refined in the stages themselves (``pose_stages``)."""
+        carve with the poses frozen (:meth:`pose_stage_count`), with the ``carving_after_pass``
+        settings. ``pose_pass_iterations`` 0: no pass, the poses refined in the stages themselves
+        (``pose_stages``)."""
         plan = super().stage_plan()
         if self.has_pose_pass:
+            after = dict(self.conf["carving_after_pass"])
+            plan = [(res, iters, blur, {**after, **own}) for res, iters, blur, own in plan]
             plan.insert(0, (plan[0][0], int(self.conf["pose_pass_iterations"]), plan[0][2],
                             dict(self.conf["pose_pass"])))
         return plan
