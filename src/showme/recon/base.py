@@ -36,9 +36,6 @@ class ReconMethod(Configurable):
     name: str = ""
     default_conf: dict = {}
     needs_rgb: bool = False
-    # raised when the method's results change under the same settings (a fixed defect): a mesh written by
-    # an earlier revision is then not reused (0: the key is left out of the settings, as before it existed)
-    revision: int = 0
 
     def reconstruct(self, views: ViewSet, work_dir) -> ReconResult:  # pragma: no cover - abstract
         raise NotImplementedError

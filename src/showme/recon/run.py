@@ -52,8 +52,6 @@ def reconstruct(sequence: str | Path | Sequence, poses: str | Path | PosesFile, 
         raise ShowmeError("the mesh must be written as .ply, .obj or .glb", out, "give --out a file name like mesh.ply")
     settings = {"method": m.name, "conf": m.conf, "poses_method": poses.method,
                 "poses_settings": poses.settings, "masks": masks, "max_views": max_views}
-    if m.revision:
-        settings["revision"] = m.revision
     sp = settings_path(out)
     if out.is_file() and sp.is_file() and not force:
         try:

@@ -52,9 +52,6 @@ from showme.recon.optimise import Batch, GridSurfaceMethod
 @register
 class NeuSGrid(GridSurfaceMethod):
     name = "sdf"
-    # 2: each stage's own lr_decay (before, the first stage's for all, so after the pose pass the carving
-    # ran at a constant step)
-    revision = 2
     default_conf = {
         **GridSurfaceMethod.common_conf,
         "stages": [[192, 1000, 0.0]],
