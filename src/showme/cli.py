@@ -51,6 +51,12 @@ def _json_default(o):
     raise TypeError(type(o).__name__)
 
 
+def _feature_backends() -> list[str]:
+    from showme.poses.features.backends import BACKENDS
+
+    return list(BACKENDS)
+
+
 @app.command()
 @_friendly
 def demo(out: Path = typer.Option(Path("demo_out"), help="Folder for everything the demo writes."),
@@ -63,11 +69,12 @@ def demo(out: Path = typer.Option(Path("demo_out"), help="Folder for everything 
 
 @app.command()
 @_friendly
-def info(path: Path = typer.Argument(..., help="A dataset root or one sequence folder."),
+def info(path: Path = typer.Argument(..., help="A dataset root, one sequence folder, or a poses file."),
          depth_root: Optional[Path] = typer.Option(None, help="Where <seq_id>/depth/*.xyz.npz live, if not "
                                                   "beside the RGB or in <root>_depth."),
          as_json: bool = typer.Option(False, "--json", help="Print one JSON object.")):
-    """Summarise a dataset or a sequence: frames, poses, meshes and their units, what is missing."""
+    """Summarise a dataset or a sequence (frames, poses, meshes and their units, what is missing), or a poses
+    file (method, frames with a pose, and for sfm the feature backend that ran)."""
     from showme.data.summary import dataset_summary, format_summary
 
     summary = dataset_summary(path, depth_root)
@@ -321,7 +328,9 @@ def poses(sequence: Path = typer.Argument(..., help="A sequence folder."),
           sleeve_color: Optional[str] = typer.Option(None, help="Sleeve colour R,G,B (default: estimated)."),
           force: bool = typer.Option(False, help="Recompute even if the poses file exists with the same settings."),
           setting: list[str] = typer.Option([], "--set", help="Method setting key=value (repeatable, JSON "
-                                            "values), e.g. --set depth=off or --set 'ba_sources=[\"sfm\",\"hand\"]'."),
+                                            "values), e.g. --set depth=off or --set 'ba_sources=[\"sfm\",\"hand\"]'; "
+                                            "sfm's feature backend: --set features=" + "|".join(_feature_backends())
+                                            + "."),
           as_json: bool = typer.Option(False, "--json", help="Print one JSON object.")):
     """Stage 1: one rigid transform (cam_from_obj) per frame, written as a poses file."""
     from showme.poses.base import get_method
@@ -335,10 +344,14 @@ def poses(sequence: Path = typer.Argument(..., help="A sequence folder."),
     pf, path = estimate_poses(sequence, method, out, conf, force=force)
     summary = {"sequence": pf.sequence, "method": pf.method, "poses_file": str(path), "frames": len(pf.poses),
                "estimated": pf.num_estimated, "metric_scale": pf.metric_scale, "seconds": pf.info.get("seconds")}
+    if "features" in pf.info:
+        summary["features"] = pf.info["features"]
     if as_json:
         _print_json(summary)
     else:
-        typer.echo(f"{pf.sequence} [{pf.method}]: {pf.num_estimated}/{len(pf.poses)} frames with a pose -> {path}")
+        features = f", features {pf.info['features']}" if "features" in pf.info else ""
+        typer.echo(f"{pf.sequence} [{pf.method}{features}]: {pf.num_estimated}/{len(pf.poses)} frames with a pose "
+                   f"-> {path}")
 
 
 def _parse_settings(items: list[str]) -> dict:

@@ -67,15 +67,49 @@ def _safe(fn) -> bool:
 
 
 def dataset_summary(path: str | Path, depth_root: str | Path | None = None) -> dict:
-    """Summaries of every sequence under ``path`` and their totals."""
+    """Summaries of every sequence under ``path`` and their totals (``path`` a poses file:
+    :func:`poses_file_summary`)."""
+    if Path(path).is_file() and Path(path).suffix == ".json":
+        return poses_file_summary(path)
     seqs = open_dataset(path, depth_root)
     per = [sequence_summary(s) for s in seqs]
     return {"path": str(path), "sequences": len(per), "frames": sum(s["frames"] for s in per),
             "poses": sum(s["poses"] for s in per), "per_sequence": per}
 
 
+def poses_file_summary(path: str | Path) -> dict:
+    """What a poses file says of itself: its sequence, method, frames with a pose, scale, and for ``sfm``
+    (or the ``sfm`` run inside ``hybrid``) the feature backend and mask source that ran."""
+    from showme.data.poses_file import read_poses
+
+    pf = read_poses(path)
+    out = {"poses_file": str(path), "sequence": pf.sequence, "method": pf.method, "frames": len(pf.poses),
+           "estimated": pf.num_estimated, "metric_scale": pf.metric_scale, "seconds": pf.info.get("seconds")}
+    if "features" in pf.info:
+        out["features"] = pf.info["features"]
+        out["mask_source"] = pf.info.get("mask_source")
+        out["pairing"] = pf.info.get("pairing")
+    elif pf.info.get("sfm_features"):  # hybrid: the features of the SfM run inside it
+        out["features"] = pf.info["sfm_features"]
+    return out
+
+
+def format_poses_file_summary(s: dict) -> str:
+    line = (f"{s['poses_file']}: sequence {s['sequence']}, method {s['method']}, {s['estimated']}/{s['frames']} "
+            f"frames with a pose, {'metric' if s['metric_scale'] else 'unknown'} scale")
+    if "features" in s:
+        line += f", features {s['features']}"
+    if s.get("mask_source"):
+        line += f", masks {s['mask_source']}"
+    if s.get("pairing"):
+        line += f", pairing {s['pairing']}"
+    return line
+
+
 def format_summary(summary: dict) -> str:
     """Plain text for the terminal."""
+    if "poses_file" in summary:
+        return format_poses_file_summary(summary)
     lines = [f"{summary['path']}: {summary['sequences']} sequence(s), {summary['frames']} frames, "
              f"{summary['poses']} poses"]
     for s in summary["per_sequence"]:

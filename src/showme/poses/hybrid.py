@@ -243,7 +243,8 @@ class Hybrid(PoseMethod):
                     len(used), n_sfm, n_gap, n_out)
         info = {"backbone": "rgbd-odometry" if odo is not None else "sfm", "models_used": used,
                 "sfm_frames": n_sfm, "hand_frames": n_gap, "sfm_model_sizes": sfm_info.get("model_sizes", []),
-                "sfm_failure": sfm_info.get("failure"), "outliers_rejected": n_out, "rgb_cues_run": rgb_cues,
+                "sfm_failure": sfm_info.get("failure"), "sfm_features": sfm_info.get("features"),
+                "outliers_rejected": n_out, "rgb_cues_run": rgb_cues,
                 "odometry": None if odo is None else odo.info}
         if sources and metric and all(smoothed.get(f) is not None for f in frames):
             tracks_file = sfm_info.get("tracks_file")

@@ -22,6 +22,7 @@ A failed reconstruction (no model) is a poses file with every frame ``null`` and
 from __future__ import annotations
 
 import shutil
+import time
 from pathlib import Path
 
 import numpy as np
@@ -32,14 +33,50 @@ from showme.errors import ShowmeError
 from showme.geometry.transforms import make_transform
 from showme.log import logger, progress
 from showme.poses.base import PoseMethod, register
+from showme.poses.features.backends import build as build_backend
+from showme.poses.features.backends import get_backend
 from showme.poses.masks import MaskSource
 from showme.poses.moving import moving_mask
+
+#: the feature backend of ``sfm`` unless told otherwise (:data:`showme.poses.features.backends.BACKENDS`)
+DEFAULT_FEATURES = "sift"
 
 
 #: settings for dark, low-contrast real images (the Robovision scenes): more and weaker features,
 #: stronger contrast normalisation, looser initialisation
 REAL_DARK_CONF = {"masks": "none", "max_num_features": 8192, "peak_threshold": 0.002, "clahe_clip": 4.0,
                   "init_min_num_inliers": 50, "abs_pose_min_num_inliers": 15}
+
+
+def sfm_mask_source(seq: Sequence, masks: str) -> str:
+    """The mask source ``sfm`` uses: ``auto`` on a static multi-camera scene (per-frame intrinsics, and
+    neither masks, depth nor a ``seg/`` folder) is ``none``, since nothing moves there to segment;
+    otherwise the source asked for (:class:`~showme.poses.masks.MaskSource` resolves ``auto``)."""
+    if masks == "auto" and seq.has_per_frame_intrinsics and not seq.has_masks and not seq.has_depth \
+            and not (seq.path / "seg").is_dir():
+        return "none"
+    return masks
+
+
+#: median absolute Laplacian (grey levels, after the contrast normalisation) of a frame with ordinary
+#: texture: the synthetic bench frames measure 14-17 on the hand-object, the dark real Robovision scenes 3.5-3.8
+REFERENCE_TEXTURE = 12.0
+
+
+def texture_strength(rgb: np.ndarray, mask: np.ndarray | None = None) -> float:
+    """The median absolute Laplacian of the grey levels of ``rgb`` (``HxWx3`` uint8) on ``mask`` (``HxW``
+    bool; ``None``: every pixel): how strong the image's local contrast is, what SIFT's DoG peaks scale with."""
+    import cv2
+
+    lap = np.abs(cv2.Laplacian(cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY), cv2.CV_32F))
+    vals = lap[mask] if mask is not None and mask.any() else lap.ravel()
+    return float(np.median(vals))
+
+
+def contrast_factor(strength: float, floor: float = 0.6) -> float:
+    """How much the SIFT and mapper thresholds are lowered for an image of ``strength``
+    (:func:`texture_strength`): ``strength / REFERENCE_TEXTURE`` within ``[floor, 1]``."""
+    return float(np.clip(strength / REFERENCE_TEXTURE, floor, 1.0))
 
 
 def normalise_contrast(rgb: np.ndarray, clip: float = 3.0) -> np.ndarray:
@@ -129,7 +166,9 @@ class StructureFromMotion(PoseMethod):
                     "peak_threshold": 0.0033, "mask_dilate_px": 7, "exhaustive_max_frames": 60, "overlap": 12,
                     "min_model_size": 3, "num_threads": -1, "seed": 0, "clahe_clip": 3.0,
                     "domain_size_pooling": False, "estimate_affine_shape": False, "guided_matching": False, "init_min_num_inliers": 100, "abs_pose_min_num_inliers": 30,
-                    "min_num_matches": 15, "refine_focal": False, "mapper": "incremental", "static_filter": "auto"}
+                    "min_num_matches": 15, "refine_focal": False, "mapper": "incremental", "static_filter": "auto",
+                    "features": DEFAULT_FEATURES, "extractor": {}, "matcher": {}, "verify_max_error_px": 4.0,
+                    "contrast_adapt": True}
 
     def estimate(self, seq: Sequence, work_dir=None) -> PosesFile:
         import cv2
@@ -138,13 +177,14 @@ class StructureFromMotion(PoseMethod):
         c = self.conf
         if c["mapper"] not in ("incremental", "global", "both"):
             raise ShowmeError(f"sfm: unknown mapper '{c['mapper']}'", None, "use incremental, global or both")
+        backend = get_backend(c["features"])
         work = Path(work_dir or ".") / f"sfm_{seq.seq_id}"
         if work.exists():
             shutil.rmtree(work)
         img_dir, mask_dir = work / "images", work / "masks"
         img_dir.mkdir(parents=True)
         mask_dir.mkdir()
-        masks = MaskSource(seq, c["masks"], c["sleeve_rgb"])
+        masks = MaskSource(seq, sfm_mask_source(seq, c["masks"]), c["sleeve_rgb"])
         kernel = np.ones((2 * c["mask_dilate_px"] + 1,) * 2, np.uint8)
         static_filter = c["static_filter"]
         if static_filter not in ("auto", True, False):
@@ -155,7 +195,9 @@ class StructureFromMotion(PoseMethod):
         grey = None
         if static_filter and masks.source != "none":
             grey = np.stack([cv2.cvtColor(seq.rgb(f), cv2.COLOR_RGB2GRAY) for f in seq.frame_ids])
-        names = []
+        names, factors = [], []
+        timings = {}
+        t0 = time.perf_counter()
         for i, fid in enumerate(progress(seq.frame_ids, f"preparing {seq.seq_id} for SfM")):
             rgb = seq.rgb(fid)
             if c["normalise"]:
@@ -168,44 +210,22 @@ class StructureFromMotion(PoseMethod):
             if m is not None:
                 m = cv2.dilate(m.astype(np.uint8), kernel) * 255
                 cv2.imwrite(str(mask_dir / f"{name}.png"), m)
+            factors.append(contrast_factor(texture_strength(rgb, None if m is None else m > 0))
+                           if c["contrast_adapt"] else 1.0)
             names.append(name)
+        # dark, low-contrast frames (a dim room, machine-vision cameras): SIFT's peak threshold and the
+        # mapper's inlier counts lowered with the local contrast, twice the features and a stronger CLAHE
+        # were the settings these need (see REAL_DARK_CONF); the mapper follows the median frame
+        self._factors = dict(zip(names, factors))
+        seq_factor = float(np.median(factors)) if factors else 1.0
+        timings["prepare_s"] = time.perf_counter() - t0
         db = work / "database.db"
-        sift = pycolmap.SiftExtractionOptions()
-        sift.max_num_features = c["max_num_features"]
-        sift.peak_threshold = c["peak_threshold"]
-        sift.domain_size_pooling = c["domain_size_pooling"]
-        sift.estimate_affine_shape = c["estimate_affine_shape"]
-        ext = pycolmap.FeatureExtractionOptions()
-        ext.sift = sift
-        ext.num_threads = c["num_threads"]
-        ext.use_gpu = False
-        per_frame = seq.has_per_frame_intrinsics
-        groups = [[n] for n in names] if per_frame else [names]
-        for group in groups:
-            intr = seq.intrinsics(group[0][:-4])
-            reader = pycolmap.ImageReaderOptions()
-            reader.camera_model = "PINHOLE"
-            reader.camera_params = f"{intr.fx},{intr.fy},{intr.cx},{intr.cy}"
-            if masks.source != "none":
-                reader.mask_path = str(mask_dir)
-            pycolmap.extract_features(db, img_dir, image_names=group,
-                                      camera_mode=pycolmap.CameraMode.PER_IMAGE if per_frame
-                                      else pycolmap.CameraMode.SINGLE,
-                                      reader_options=reader, extraction_options=ext, device=pycolmap.Device.cpu)
-        match = pycolmap.FeatureMatchingOptions()
-        match.use_gpu = False
-        match.num_threads = c["num_threads"]
-        match.guided_matching = c["guided_matching"]
-        if len(names) <= c["exhaustive_max_frames"]:
-            pycolmap.match_exhaustive(db, matching_options=match, device=pycolmap.Device.cpu)
-            pairing = "exhaustive"
+        if backend.name == "sift":
+            pairing = self._sift_database(seq, db, img_dir, mask_dir, names, masks.source != "none", timings)
         else:
-            pair = pycolmap.SequentialPairingOptions()
-            pair.overlap = c["overlap"]
-            pair.quadratic_overlap = True
-            pair.loop_detection = False
-            pycolmap.match_sequential(db, matching_options=match, pairing_options=pair, device=pycolmap.Device.cpu)
-            pairing = f"sequential (overlap {c['overlap']}, quadratic)"
+            pairing = self._learned_database(seq, backend, db, img_dir, mask_dir, names, work_dir, masks.source,
+                                             timings)
+        t0 = time.perf_counter()
         opts = pycolmap.IncrementalPipelineOptions()
         # refine_focal: the intrinsics are a guess (a user's video): bundle adjustment refines the focal length
         opts.ba_refine_focal_length = bool(c["refine_focal"])
@@ -216,8 +236,8 @@ class StructureFromMotion(PoseMethod):
         opts.num_threads = c["num_threads"]
         opts.random_seed = c["seed"]
         opts.min_num_matches = c["min_num_matches"]
-        opts.mapper.init_min_num_inliers = c["init_min_num_inliers"]
-        opts.mapper.abs_pose_min_num_inliers = c["abs_pose_min_num_inliers"]
+        opts.mapper.init_min_num_inliers = max(15, int(round(c["init_min_num_inliers"] * seq_factor)))
+        opts.mapper.abs_pose_min_num_inliers = max(10, int(round(c["abs_pose_min_num_inliers"] * seq_factor)))
         recs = {}
         if c["mapper"] in ("incremental", "both"):
             logger.info("%s: incremental mapping of %d frames (%s matching)", seq.seq_id, len(names), pairing)
@@ -241,6 +261,7 @@ class StructureFromMotion(PoseMethod):
             if best_glob > best_inc:
                 recs = dict(grecs)
                 pairing += ", global mapper"
+        timings["mapping_s"] = time.perf_counter() - t0
         models, centres, depth_scales, cameras, tracks = [], [], [], [], []
         for rec in (recs or {}).values():
             poses = {}
@@ -266,7 +287,10 @@ class StructureFromMotion(PoseMethod):
                 "depth_scales": depth_scales,  # metres per model unit, from the sensor depth (None without depth)
                 "cameras": cameras,
                 "tracks_file": f"{work.name}/tracks.npz",  # beside the poses file: points and observations  # per model: the PINHOLE params fx, fy, cx, cy of each camera after mapping
-                "other_models": [{f: T.tolist() for f, T in m.items()} for m in models[1:]]}
+                "other_models": [{f: T.tolist() for f, T in m.items()} for m in models[1:]],
+                "features": backend.name, "mask_source": masks.source,
+                "contrast_factor": round(seq_factor, 3),  # the thresholds' scale (1: ordinary contrast)
+                "timings": {k: round(v, 2) for k, v in timings.items()}}  # seconds per step
         if not models:
             info["failure"] = "no model: too few features or matches (texture-less object, or bad masks)"
             logger.warning("%s [sfm]: %s", seq.seq_id, info["failure"])
@@ -277,3 +301,86 @@ class StructureFromMotion(PoseMethod):
                         len(best), len(names))
         return PosesFile(seq.seq_id, self.name, {f: best.get(f) for f in seq.frame_ids}, False,
                          settings={"method": self.name, **c, "mask_source": masks.source}, info=info)
+
+    def _sift_database(self, seq: Sequence, db: Path, img_dir: Path, mask_dir: Path, names: list[str],
+                       use_masks: bool, timings: dict) -> str:
+        """COLMAP's SIFT extraction and matching into ``db``; returns the pairing used."""
+        pycolmap = _import_pycolmap()
+        c = self.conf
+        sift = pycolmap.SiftExtractionOptions()
+        sift.max_num_features = c["max_num_features"]
+        sift.peak_threshold = c["peak_threshold"]
+        sift.domain_size_pooling = c["domain_size_pooling"]
+        sift.estimate_affine_shape = c["estimate_affine_shape"]
+        ext = pycolmap.FeatureExtractionOptions()
+        ext.sift = sift
+        ext.num_threads = c["num_threads"]
+        ext.use_gpu = False
+        per_frame = seq.has_per_frame_intrinsics
+        groups = [[n] for n in names] if per_frame else [names]
+        t0 = time.perf_counter()
+        for group in groups:
+            # the threshold of the group's median frame (per frame when each frame has its own camera)
+            factor = float(np.median([self._factors.get(n, 1.0) for n in group]))
+            sift.peak_threshold = c["peak_threshold"] * factor
+            sift.max_num_features = c["max_num_features"] * (2 if factor < 1.0 else 1)
+            ext.sift = sift
+            intr = seq.intrinsics(group[0][:-4])
+            reader = pycolmap.ImageReaderOptions()
+            reader.camera_model = "PINHOLE"
+            reader.camera_params = f"{intr.fx},{intr.fy},{intr.cx},{intr.cy}"
+            if use_masks:
+                reader.mask_path = str(mask_dir)
+            pycolmap.extract_features(db, img_dir, image_names=group,
+                                      camera_mode=pycolmap.CameraMode.PER_IMAGE if per_frame
+                                      else pycolmap.CameraMode.SINGLE,
+                                      reader_options=reader, extraction_options=ext, device=pycolmap.Device.cpu)
+        timings["extract_s"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        match = pycolmap.FeatureMatchingOptions()
+        match.use_gpu = False
+        match.num_threads = c["num_threads"]
+        match.guided_matching = c["guided_matching"]
+        if len(names) <= c["exhaustive_max_frames"]:
+            pycolmap.match_exhaustive(db, matching_options=match, device=pycolmap.Device.cpu)
+            timings["match_s"] = time.perf_counter() - t0
+            return "exhaustive"
+        pair = pycolmap.SequentialPairingOptions()
+        pair.overlap = c["overlap"]
+        pair.quadratic_overlap = True
+        pair.loop_detection = False
+        pycolmap.match_sequential(db, matching_options=match, pairing_options=pair, device=pycolmap.Device.cpu)
+        timings["match_s"] = time.perf_counter() - t0
+        return f"sequential (overlap {c['overlap']}, quadratic)"
+
+    def _learned_database(self, seq: Sequence, backend, db: Path, img_dir: Path, mask_dir: Path,
+                          names: list[str], work_dir, mask_source: str, timings: dict) -> str:
+        """The backend's features and matches (cached beside the work folder) written into ``db`` and
+        verified by COLMAP; returns the pairing used."""
+        from showme.poses.features.colmap_db import image_pairs, verify, write_database
+        from showme.poses.features.run import extract_features, match_features
+
+        c = self.conf
+        extractor, matcher = build_backend(backend, c["extractor"], c["matcher"])
+        cache = Path(work_dir or ".") / f"features_{seq.seq_id}"
+        key = {"images": {k: c[k] for k in ("normalise", "clahe_clip", "mask_dilate_px", "static_filter", "masks",
+                                            "sleeve_rgb")}, "mask_source": mask_source}
+        t0 = time.perf_counter()
+        feats = extract_features(extractor, img_dir, mask_dir if mask_source != "none" else None, names, cache, key,
+                                 c["max_num_features"])
+        timings["extract_s"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        pairs = image_pairs(len(names), c["exhaustive_max_frames"], c["overlap"])
+        matches = match_features(matcher, feats, names, pairs, cache, extractor)
+        timings["match_s"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        fids = [n[:-4] for n in names]
+        write_database(db, names, [seq.intrinsics(f) for f in fids], feats, matches,
+                       shared_camera=not seq.has_per_frame_intrinsics)
+        verified = verify(db, c["verify_max_error_px"], num_threads=c["num_threads"], seed=c["seed"])
+        timings["verify_s"] = time.perf_counter() - t0
+        logger.info("%s [sfm %s]: %d keypoints per frame (median), %d pairs matched, %d verified", seq.seq_id,
+                    backend.name, int(np.median([len(f) for f in feats])) if feats else 0, len(pairs), verified)
+        if len(names) <= c["exhaustive_max_frames"]:
+            return f"exhaustive, {backend.name}"
+        return f"sequential (overlap {c['overlap']}, quadratic), {backend.name}"

@@ -1,0 +1,152 @@
+"""`sfm` with each feature backend, beside COLMAP's SIFT measured in the same run.
+
+Two parts, one table each:
+- the three real Robovision scenes of ../shared/data/robovision (12 calibrated cameras, no masks),
+  with default settings but the backend: registered views and rotation / translation error after a
+  similarity alignment to the calibration (target: 12/12 and under 1 degree on each);
+- the `--preset bench` sequences (bench_data/synth_bench, generated when missing), `sfm` alone with the
+  sequences' own masks: registered-frame share and relative pose quality @(5cm & 10deg), mean over the
+  sequences and per split (small / large / textured / less-textured), and per sequence the time of each
+  step (extraction and matching per frame, verification, mapping) and the peak memory.
+
+Each (backend, sequence) runs in its own process, so that its peak memory (ru_maxrss) is its own.
+
+Run: .venv/bin/python benchmarks/bench_sfm_features.py [--backends sift,xfeat,...] [--sequences ID,...|all]
+     [--no-robovision] [--no-synth] [--data DIR] [--out DIR]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+from collections import defaultdict
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+ROBOVISION = ROOT.parent / "shared" / "data" / "robovision"
+
+CHILD = r"""
+import json, resource, sys, time
+from showme.data import open_sequence
+from showme.evaluate.rigid import evaluate_rigid
+from showme.poses.run import estimate_poses
+seq_dir, backend, out = sys.argv[1:4]
+seq = open_sequence(seq_dir)
+t0 = time.time()
+pf, _ = estimate_poses(seq, "sfm", out, {"features": backend}, force=True)
+seconds = time.time() - t0
+r = evaluate_rigid(pf.poses, seq.gt_poses(), metric_scale=False)
+print("RESULT " + json.dumps({"registered": pf.num_estimated, "frames": len(seq), "rot_err_deg": r["rot_err_deg"],
+      "trans_err_m": r["trans_err_m"], "rpq": r["rel_pose_quality"], "seconds": seconds,
+      "timings": pf.info.get("timings", {}), "models": pf.info.get("model_sizes"),
+      "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
+"""
+
+
+def run_one(seq_dir: Path, backend: str, out: Path) -> dict:
+    proc = subprocess.run([sys.executable, "-c", CHILD, str(seq_dir), backend, str(out)], capture_output=True,
+                          text=True)
+    for line in proc.stdout.splitlines():
+        if line.startswith("RESULT "):
+            return json.loads(line[7:])
+    tail = (proc.stderr or "").strip().splitlines()[-1:] or ["no output"]
+    return {"error": tail[0]}
+
+
+def fmt(v, spec=".2f"):
+    return "-" if v is None else format(v, spec)
+
+
+def robovision(backends: list[str], work: Path) -> None:
+    from showme.importers.robovision import import_robovision
+
+    if not ROBOVISION.is_dir():
+        print(f"(no {ROBOVISION}: Robovision part skipped)")
+        return
+    data = work / "robovision"
+    import_robovision(ROBOVISION, data)
+    print("\nRobovision, default settings but the backend (calibration as GT)")
+    print(f"| scene | backend | registered | rot. err deg | trans. err mm | s |\n|---|---|---|---|---|---|")
+    for scene in sorted(p for p in data.iterdir() if p.is_dir()):
+        for b in backends:
+            r = run_one(scene, b, work / "out" / scene.name / f"{b}.json")
+            if "error" in r:
+                print(f"| {scene.name} | {b} | error: {r['error']} | | | |", flush=True)
+                continue
+            tr = None if r["trans_err_m"] is None else r["trans_err_m"] * 1e3
+            print(f"| {scene.name} | {b} | {r['registered']}/{r['frames']} | {fmt(r['rot_err_deg'])} | {fmt(tr)} | "
+                  f"{r['seconds']:.0f} |", flush=True)
+
+
+def synth(backends: list[str], data: Path, sequences: str, out: Path) -> None:
+    from showme.data import open_dataset
+
+    if not data.is_dir():
+        from showme.synth.generate import generate_dataset, preset
+
+        print(f"generating the bench preset into {data} ...", flush=True)
+        generate_dataset(data, preset("bench"))
+    seqs = list(open_dataset(data))
+    if sequences != "all":
+        keep = set(sequences.split(","))
+        seqs = [s for s in seqs if s.seq_id in keep]
+    rows = defaultdict(list)
+    print("\nbench sequences, sfm alone with the sequences' own masks")
+    print("| sequence | backend | registered % | @5cm10deg | rot. err deg | extract s/frame | match s/frame | "
+          "verify s | mapping s | total s | peak MB |\n|---|---|---|---|---|---|---|---|---|---|---|")
+    for seq in seqs:
+        for b in backends:
+            r = run_one(seq.path, b, out / seq.seq_id / f"poses_sfm_{b}.json")
+            if "error" in r:
+                print(f"| {seq.seq_id} | {b} | error: {r['error']} | | | | | | | | |", flush=True)
+                continue
+            r["split"] = {"size": seq.meta.get("size_class"), "texture": seq.meta.get("texture_class")}
+            rows[b].append(r)
+            t, n = r["timings"], r["frames"]
+            print(f"| {seq.seq_id} | {b} | {100 * r['registered'] / n:.1f} | {r['rpq']['5cm_10deg']:.1f} | "
+                  f"{fmt(r['rot_err_deg'])} | {t.get('extract_s', 0) / n:.3f} | {t.get('match_s', 0) / n:.3f} | "
+                  f"{t.get('verify_s', 0):.1f} | {t.get('mapping_s', 0):.1f} | {r['seconds']:.0f} | "
+                  f"{r['peak_mb']:.0f} |", flush=True)
+    print("\n| backend | registered % | @5cm10deg all | small | large | textured | less-textured | s/seq | peak MB |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for b in backends:
+        rs = rows[b]
+        if not rs:
+            continue
+
+        def mean(vals):
+            vals = list(vals)
+            return sum(vals) / len(vals) if vals else None
+
+        def split(key, value):
+            return mean(r["rpq"]["5cm_10deg"] for r in rs if r["split"].get(key) == value)
+
+        print(f"| {b} | {mean(100 * r['registered'] / r['frames'] for r in rs):.1f} | "
+              f"{mean(r['rpq']['5cm_10deg'] for r in rs):.1f} | {fmt(split('size', 'small'), '.1f')} | "
+              f"{fmt(split('size', 'large'), '.1f')} | {fmt(split('texture', 'textured'), '.1f')} | "
+              f"{fmt(split('texture', 'less-textured'), '.1f')} | {mean(r['seconds'] for r in rs):.0f} | "
+              f"{max(r['peak_mb'] for r in rs):.0f} |", flush=True)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--backends", default="sift,xfeat,xfeat-dense,xfeat+lighterglue,disk+lightglue")
+    ap.add_argument("--sequences", default="all")
+    ap.add_argument("--data", default=str(ROOT / "bench_data" / "synth_bench"))
+    ap.add_argument("--out", default=str(ROOT / "bench_data" / "sfm_features"))
+    ap.add_argument("--no-robovision", action="store_true")
+    ap.add_argument("--no-synth", action="store_true")
+    args = ap.parse_args()
+    backends = args.backends.split(",")
+    if not args.no_robovision:
+        with tempfile.TemporaryDirectory() as tmp:
+            robovision(backends, Path(tmp))
+    if not args.no_synth:
+        synth(backends, Path(args.data), args.sequences, Path(args.out))
+
+
+if __name__ == "__main__":
+    main()

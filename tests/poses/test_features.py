@@ -1,0 +1,220 @@
+"""The feature backends of ``sfm``: offline loading, matches against the true geometry, the COLMAP
+database round trip, the caches, and a dark low-contrast sequence with default settings."""
+
+import shutil
+
+import numpy as np
+import pytest
+
+from showme.data import open_sequence
+from showme.errors import ShowmeError
+from showme.poses.features.backends import BACKENDS, build, get_backend
+from showme.geometry.epipolar import sampson_distance
+from showme.poses.features.base import Features, inside_mask, mutual_nearest
+
+LEARNED = [name for name in BACKENDS if name != "sift"]
+
+
+@pytest.fixture()
+def offline(tmp_path, monkeypatch):
+    """No download is possible: the torch hub and cache folders point at an empty folder, and every way
+    torch, urllib and sockets reach the network raises."""
+    import socket
+    import urllib.request
+
+    import torch
+
+    from showme.poses.features import learned
+
+    hub = tmp_path / "hub"
+    hub.mkdir()
+    for var in ("TORCH_HOME", "XDG_CACHE_HOME", "HF_HOME"):
+        monkeypatch.setenv(var, str(hub))
+    monkeypatch.setattr(torch.hub, "_hub_dir", str(hub), raising=False)
+
+    def no_network(*args, **kwargs):
+        raise AssertionError(f"a download was attempted: {args[:1]}")
+
+    monkeypatch.setattr(torch.hub, "download_url_to_file", no_network)
+    monkeypatch.setattr(torch.hub, "load_state_dict_from_url", no_network)
+    monkeypatch.setattr(urllib.request, "urlopen", no_network)
+    monkeypatch.setattr(socket.socket, "connect", no_network)
+    learned._cached.cache_clear()  # load every network again, under these conditions
+    yield hub
+    learned._cached.cache_clear()
+    assert not any(hub.rglob("*")), "something was written into the hub folder"
+
+
+@pytest.mark.parametrize("name", LEARNED)
+def test_backend_loads_offline_and_matches_two_views(name, offline, hand_seq):
+    """Two rendered views 4 frames apart of a textured cube in a hand: most matches lie on the true
+    epipolar geometry (Sampson error under 2 px), and there are enough of them to pose the pair."""
+    from showme.poses.features.run import extract_in_mask
+
+    seq = open_sequence(hand_seq)
+    f0, f1 = seq.frame_ids[0], seq.frame_ids[4]
+    extractor, matcher = build(get_backend(name))
+    masks = [np.isin(seq.mask(f), (1, 2)) for f in (f0, f1)]
+    feats = [extract_in_mask(extractor, seq.rgb(f), m, 2048) for f, m in zip((f0, f1), masks)]
+    for f, m in zip(feats, masks):
+        assert 0 < len(f) <= 2048 and f.descriptors.shape[0] == len(f)
+        assert m[np.round(f.keypoints[:, 1]).astype(int), np.round(f.keypoints[:, 0]).astype(int)].all()
+    m = matcher.match(*feats)
+    assert m.shape[1] == 2 and len(np.unique(m[:, 0])) == len(m) and len(np.unique(m[:, 1])) == len(m)
+    K = seq.intrinsics(f0).K
+    err = sampson_distance(K, K, seq.gt_pose(f0), seq.gt_pose(f1), feats[0].keypoints[m[:, 0]], feats[1].keypoints[m[:, 1]])
+    good = float(np.mean(err < 2.0))
+    print(f"{name}: {len(m)} matches, {100 * good:.0f}% within 2 px of the true epipolar lines")
+    assert len(m) >= 30 and good > 0.6, (len(m), good)
+
+
+def test_colmap_database_round_trip(tmp_path):
+    """Keypoints and matches written into COLMAP's database read back the same (keypoints in COLMAP's
+    half-pixel convention), one camera per frame when asked, with the given intrinsics."""
+    import pycolmap
+
+    from showme.geometry.camera import Intrinsics
+    from showme.poses.features.colmap_db import write_database
+
+    rng = np.random.default_rng(0)
+    feats = [Features(rng.uniform(0, 300, (n, 2)).astype(np.float32), np.ones(n, np.float32),
+                      np.zeros((n, 8), np.float32), (320, 240)) for n in (50, 60, 40)]
+    matches = {(0, 1): np.array([[0, 5], [3, 7], [49, 59]]), (1, 2): np.array([[1, 2]]), (0, 2): np.zeros((0, 2))}
+    intr = [Intrinsics(300.0 + k, 301.0, 160.0, 120.0, 320, 240) for k in range(3)]
+    ids = write_database(tmp_path / "db.db", ["a.png", "b.png", "c.png"], intr, feats, matches, shared_camera=False)
+    db = pycolmap.Database.open(str(tmp_path / "db.db"))
+    try:
+        assert db.num_images() == 3 and db.num_cameras() == 3
+        for name, f in zip(["a.png", "b.png", "c.png"], feats):
+            kp = np.asarray(db.read_keypoints(ids[name]))[:, :2]
+            assert np.allclose(kp - 0.5, f.keypoints, atol=1e-4)
+        back = np.asarray(db.read_matches(ids["a.png"], ids["b.png"]))
+        assert np.array_equal(back, matches[(0, 1)])
+        assert np.array_equal(np.asarray(db.read_matches(ids["b.png"], ids["c.png"])), matches[(1, 2)])
+        assert not db.exists_matches(ids["a.png"], ids["c.png"])
+        cam = db.read_camera(db.read_image(ids["b.png"]).camera_id)
+        assert np.allclose(cam.params, [301.0, 301.0, 160.0, 120.0])
+    finally:
+        db.close()
+
+
+def test_image_pairs_follow_colmap_sequential_pairing():
+    from showme.poses.features.colmap_db import image_pairs
+
+    assert image_pairs(4, 10, 2) == [(0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3)]
+    pairs = image_pairs(40, 10, 3)
+    assert (0, 1) in pairs and (0, 3) in pairs and (0, 4) in pairs and (0, 5) not in pairs and (0, 8) not in pairs
+    assert all(i < j for i, j in pairs) and len(pairs) == len(set(pairs))
+
+
+def test_mutual_nearest_and_mask_selection():
+    rng = np.random.default_rng(3)
+    d = rng.normal(size=(30, 16)).astype(np.float32)
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    perm = rng.permutation(30)
+    m = mutual_nearest(d, d[perm])
+    assert len(m) == 30 and np.array_equal(perm[m[:, 1]], m[:, 0])
+    assert len(mutual_nearest(d, d[perm], min_similarity=1.01)) == 0
+    f = Features(np.float32([[1, 1], [8, 1], [1, 8], [8, 8]]), np.float32([0.1, 0.9, 0.5, 0.7]),
+                 np.eye(4, dtype=np.float32), (10, 10))
+    mask = np.zeros((10, 10), bool)
+    mask[:, 5:] = True
+    assert np.array_equal(inside_mask(f, mask).keypoints, f.keypoints[[1, 3]])
+    assert np.array_equal(inside_mask(f, None, max_num=2).keypoints, f.keypoints[[1, 3]])
+
+
+def test_unknown_backend_and_setting_are_clear_errors(hand_seq, tmp_path):
+    from showme.poses.run import estimate_poses
+
+    with pytest.raises(ShowmeError, match="unknown feature backend"):
+        estimate_poses(hand_seq, "sfm", tmp_path / "p.json", {"features": "orb"})
+    with pytest.raises(ShowmeError, match="unknown setting"):
+        build(get_backend("xfeat"), {"top_k": 10})
+
+
+def test_static_multi_camera_scene_uses_no_masks(tmp_path, full_seq):
+    """A sequence with per-frame intrinsics and neither masks nor depth is a static multi-camera scene:
+    ``sfm`` uses every pixel by itself."""
+    from showme.poses.sfm import sfm_mask_source
+
+    seq = open_sequence(full_seq)
+    assert sfm_mask_source(seq, "auto") == "auto"  # masks and depth: resolved by the mask source
+    from showme.data.intrinsics import write_intrinsics
+
+    ring = tmp_path / "ring"
+    shutil.copytree(full_seq, ring, ignore=shutil.ignore_patterns("masks", "depth"))
+    write_intrinsics(ring / "intrinsics.json", per_frame={f: seq.intrinsics(f) for f in seq.frame_ids})
+    rseq = open_sequence(ring)
+    assert rseq.has_per_frame_intrinsics and not rseq.has_masks and not rseq.has_depth
+    assert sfm_mask_source(rseq, "auto") == "none" and sfm_mask_source(rseq, "sequence") == "sequence"
+
+
+def test_dark_low_contrast_sequence_registers_with_defaults(hand_seq, tmp_path):
+    """The frames of the cube sequence at a fifth of their brightness and contrast (a dim room):
+    ``sfm`` with default settings still registers most frames with good relative poses, and a rerun
+    with another matcher on the same features extracts nothing again."""
+    from PIL import Image
+
+    from showme.evaluate.rigid import evaluate_rigid
+    from showme.poses.run import estimate_poses
+
+    dark = tmp_path / "dark"
+    shutil.copytree(hand_seq, dark)
+    seq = open_sequence(dark)
+    keep = seq.frame_ids[:16]
+    for fid in seq.frame_ids:
+        if fid not in keep:
+            seq.rgb_path(fid).unlink()
+    seq = open_sequence(dark)
+    for fid in seq.frame_ids:
+        rgb = seq.rgb(fid).astype(np.float32)
+        Image.fromarray(np.clip(8 + 0.2 * rgb, 0, 255).astype(np.uint8)).save(seq.rgb_path(fid))
+    seq = open_sequence(dark)
+    pf, _ = estimate_poses(seq, "sfm", tmp_path / "out" / "p.json", {"num_threads": 2})
+    res = evaluate_rigid(pf.poses, seq.gt_poses(), metric_scale=False)
+    print(pf.info["features"], pf.num_estimated, res["rot_err_deg"], res["rel_pose_quality"])
+    assert pf.info["features"] == pf.settings["features"]
+    assert pf.num_estimated >= 0.8 * len(seq) and res["rel_pose_quality"]["5cm_10deg"] > 60.0, res
+
+
+def test_info_on_a_poses_file_names_the_backend(tmp_path):
+    """`showme info POSES_FILE` says which feature backend and masks the SfM run used (also the SfM run
+    inside the hybrid)."""
+    from typer.testing import CliRunner
+
+    from showme.cli import app
+    from showme.data.poses_file import PosesFile, write_poses
+
+    T = np.eye(4)
+    write_poses(tmp_path / "p.json", PosesFile("seqA", "sfm", {"0000000000": T, "0000000001": None}, False,
+                                               settings={"features": "xfeat"},
+                                               info={"features": "xfeat", "mask_source": "none",
+                                                     "pairing": "exhaustive, xfeat"}))
+    write_poses(tmp_path / "h.json", PosesFile("seqA", "hybrid", {"0000000000": T}, True, settings={},
+                                               info={"sfm_features": "sift"}))
+    out = CliRunner().invoke(app, ["info", str(tmp_path / "p.json")])
+    assert out.exit_code == 0 and "features xfeat" in out.output and "masks none" in out.output, out.output
+    assert "1/2 frames with a pose" in out.output
+    out = CliRunner().invoke(app, ["info", str(tmp_path / "h.json"), "--json"])
+    assert out.exit_code == 0 and '"features": "sift"' in out.output, out.output
+
+
+def test_sampson_distance_is_zero_on_the_epipolar_geometry_and_grows_off_it():
+    from showme.geometry.transforms import make_transform
+
+    rng = np.random.default_rng(5)
+    K = np.array([[500.0, 0, 320], [0, 500.0, 240], [0, 0, 1]])
+    T0 = make_transform(np.eye(3), np.array([0, 0, 1.0]))
+    c, s_ = np.cos(0.2), np.sin(0.2)
+    T1 = make_transform(np.array([[c, 0, s_], [0, 1, 0], [-s_, 0, c]]), np.array([-0.2, 0.0, 1.1]))
+    X = rng.uniform(-0.2, 0.2, (20, 3))
+
+    def project(T):
+        x = (T[:3, :3] @ X.T).T + T[:3, 3]
+        u = (K @ x.T).T
+        return u[:, :2] / u[:, 2:]
+
+    p0, p1 = project(T0), project(T1)
+    assert np.allclose(sampson_distance(K, K, T0, T1, p0, p1), 0, atol=1e-6)
+    d = sampson_distance(K, K, T0, T1, p0, p1 + np.array([0.0, 3.0]))
+    assert np.all(d > 0.1) and np.all(d <= 3.0 + 1e-9)
