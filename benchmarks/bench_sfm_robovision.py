@@ -28,15 +28,10 @@ from pathlib import Path
 def sampson_px(seq, poses, fids, i, j, p1, p2):
     """Sampson distance (pixels) of the point pairs ``p1[k] <-> p2[k]`` (Kx2, views i and j) to the
     calibration's epipolar geometry."""
-    import numpy as np
+    from showme.geometry.epipolar import sampson_distance
 
-    T = poses[fids[j]] @ np.linalg.inv(poses[fids[i]])
-    t = T[:3, 3]
-    E = np.array([[0, -t[2], t[1]], [t[2], 0, -t[0]], [-t[1], t[0], 0]]) @ T[:3, :3]
-    F = np.linalg.inv(seq.intrinsics(fids[j]).K).T @ E @ np.linalg.inv(seq.intrinsics(fids[i]).K)
-    x1, x2 = np.c_[p1, np.ones(len(p1))], np.c_[p2, np.ones(len(p2))]
-    l2, l1 = x1 @ F.T, x2 @ F
-    return np.abs(np.sum(x2 * l2, 1)) / np.sqrt(l2[:, 0] ** 2 + l2[:, 1] ** 2 + l1[:, 0] ** 2 + l1[:, 1] ** 2)
+    return sampson_distance(seq.intrinsics(fids[i]).K, seq.intrinsics(fids[j]).K, poses[fids[i]], poses[fids[j]],
+                            p1, p2)
 
 
 def nearest_matches(kd, i, j):

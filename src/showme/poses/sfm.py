@@ -214,14 +214,14 @@ class StructureFromMotion(PoseMethod):
                            if c["contrast_adapt"] else 1.0)
             names.append(name)
         # dark, low-contrast frames (a dim room, machine-vision cameras): SIFT's peak threshold and the
-        # mapper's inlier counts lowered with the local contrast, twice the features and a stronger CLAHE
-        # were the settings these need (see REAL_DARK_CONF); the mapper follows the median frame
-        self._factors = dict(zip(names, factors))
+        # mapper's inlier counts lowered with the local contrast, and twice the features, as the settings
+        # these need (see REAL_DARK_CONF); the mapper follows the median frame
         seq_factor = float(np.median(factors)) if factors else 1.0
         timings["prepare_s"] = time.perf_counter() - t0
         db = work / "database.db"
         if backend.name == "sift":
-            pairing = self._sift_database(seq, db, img_dir, mask_dir, names, masks.source != "none", timings)
+            pairing = self._sift_database(seq, db, img_dir, mask_dir, names, dict(zip(names, factors)),
+                                          masks.source != "none", timings)
         else:
             pairing = self._learned_database(seq, backend, db, img_dir, mask_dir, names, work_dir, masks.source,
                                              timings)
@@ -303,13 +303,12 @@ class StructureFromMotion(PoseMethod):
                          settings={"method": self.name, **c, "mask_source": masks.source}, info=info)
 
     def _sift_database(self, seq: Sequence, db: Path, img_dir: Path, mask_dir: Path, names: list[str],
-                       use_masks: bool, timings: dict) -> str:
-        """COLMAP's SIFT extraction and matching into ``db``; returns the pairing used."""
+                       factors: dict[str, float], use_masks: bool, timings: dict) -> str:
+        """COLMAP's SIFT extraction and matching into ``db``, each image's thresholds scaled by its
+        ``factors[name]`` (:func:`contrast_factor`); returns the pairing used."""
         pycolmap = _import_pycolmap()
         c = self.conf
         sift = pycolmap.SiftExtractionOptions()
-        sift.max_num_features = c["max_num_features"]
-        sift.peak_threshold = c["peak_threshold"]
         sift.domain_size_pooling = c["domain_size_pooling"]
         sift.estimate_affine_shape = c["estimate_affine_shape"]
         ext = pycolmap.FeatureExtractionOptions()
@@ -321,7 +320,7 @@ class StructureFromMotion(PoseMethod):
         t0 = time.perf_counter()
         for group in groups:
             # the threshold of the group's median frame (per frame when each frame has its own camera)
-            factor = float(np.median([self._factors.get(n, 1.0) for n in group]))
+            factor = float(np.median([factors[n] for n in group]))
             sift.peak_threshold = c["peak_threshold"] * factor
             sift.max_num_features = c["max_num_features"] * (2 if factor < 1.0 else 1)
             ext.sift = sift
