@@ -130,6 +130,10 @@ def test_unknown_backend_and_setting_are_clear_errors(hand_seq, tmp_path):
         estimate_poses(hand_seq, "sfm", tmp_path / "p.json", {"features": "orb"})
     with pytest.raises(ShowmeError, match="unknown setting"):
         build(get_backend("xfeat"), {"top_k": 10})
+    # through sfm: refused before any frame is prepared (no work folder written)
+    with pytest.raises(ShowmeError, match="unknown setting"):
+        estimate_poses(hand_seq, "sfm", tmp_path / "q" / "p.json", {"features": "xfeat", "matcher": {"k": 1}})
+    assert not (tmp_path / "q").exists()
 
 
 def test_static_multi_camera_scene_uses_no_masks(tmp_path, full_seq):

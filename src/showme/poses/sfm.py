@@ -178,6 +178,8 @@ class StructureFromMotion(PoseMethod):
         if c["mapper"] not in ("incremental", "global", "both"):
             raise ShowmeError(f"sfm: unknown mapper '{c['mapper']}'", None, "use incremental, global or both")
         backend = get_backend(c["features"])
+        # the extractor and matcher settings are checked here, before any frame is prepared
+        components = None if backend.name == "sift" else build_backend(backend, c["extractor"], c["matcher"])
         work = Path(work_dir or ".") / f"sfm_{seq.seq_id}"
         if work.exists():
             shutil.rmtree(work)
@@ -223,8 +225,8 @@ class StructureFromMotion(PoseMethod):
             pairing = self._sift_database(seq, db, img_dir, mask_dir, names, dict(zip(names, factors)),
                                           masks.source != "none", timings)
         else:
-            pairing = self._learned_database(seq, backend, db, img_dir, mask_dir, names, work_dir, masks.source,
-                                             timings)
+            pairing = self._learned_database(seq, backend, components, db, img_dir, mask_dir, names, work_dir,
+                                             masks.source, timings)
         t0 = time.perf_counter()
         opts = pycolmap.IncrementalPipelineOptions()
         # refine_focal: the intrinsics are a guess (a user's video): bundle adjustment refines the focal length
@@ -352,7 +354,7 @@ class StructureFromMotion(PoseMethod):
         timings["match_s"] = time.perf_counter() - t0
         return f"sequential (overlap {c['overlap']}, quadratic)"
 
-    def _learned_database(self, seq: Sequence, backend, db: Path, img_dir: Path, mask_dir: Path,
+    def _learned_database(self, seq: Sequence, backend, components, db: Path, img_dir: Path, mask_dir: Path,
                           names: list[str], work_dir, mask_source: str, timings: dict) -> str:
         """The backend's features and matches (cached beside the work folder) written into ``db`` and
         verified by COLMAP; returns the pairing used."""
@@ -360,7 +362,7 @@ class StructureFromMotion(PoseMethod):
         from showme.poses.features.run import extract_features, match_features
 
         c = self.conf
-        extractor, matcher = build_backend(backend, c["extractor"], c["matcher"])
+        extractor, matcher = components
         cache = Path(work_dir or ".") / f"features_{seq.seq_id}"
         key = {"images": {k: c[k] for k in ("normalise", "clahe_clip", "mask_dilate_px", "static_filter", "masks",
                                             "sleeve_rgb")}, "mask_source": mask_source}
