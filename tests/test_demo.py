@@ -1,9 +1,12 @@
 import json
 import re
 
+import pytest
+
 from showme.demo import run_demo
 
 
+@pytest.mark.slow
 def test_demo_runs_the_pipeline_and_writes_the_report(tmp_path):
     res = run_demo(tmp_path / "out", frames=24)
     saved = json.loads((tmp_path / "out" / "demo_results.json").read_text())

@@ -251,7 +251,7 @@ def evaluate_hand_cmd(pred: Path = typer.Option(..., help="Joints file (showme.j
 @app.command()
 @_friendly
 def synth(out_dir: Path = typer.Argument(..., help="Dataset root to write the sequences into."),
-          preset_name: Optional[str] = typer.Option(None, "--preset", help="demo | bench (see the README)."),
+          preset_name: Optional[str] = typer.Option(None, "--preset", help="demo | bench (docs/synthetic.md)."),
           sequences: Optional[int] = typer.Option(None, help="Number of sequences."),
           frames: Optional[int] = typer.Option(None, help="Frames per sequence."),
           resolution: Optional[str] = typer.Option(None, help="WxH, e.g. 640x360 or 1280x720."),

@@ -70,6 +70,7 @@ def test_icp_tracks_from_the_gt_first_pose(rgbd_seq, tmp_path):
     assert np.median(errs[:, 0]) < 2.0 and np.median(errs[:, 1]) < 5.0, errs
 
 
+@pytest.mark.slow
 def test_global_registration_places_a_view_of_the_scan(rgbd_seq):
     """FPFH + RANSAC (then ICP) with no initial guess, on the scan's depth seen from a GT pose at 640x360."""
     from showme.annotate.clouds import ScanModel
@@ -124,6 +125,7 @@ def test_empty_depth_frame_and_hand_leaving_are_reported_and_skipped(rgbd_seq, t
     assert track["method"] == "annotate-track"
 
 
+@pytest.mark.slow
 def test_release_files_are_not_replaced_without_overwrite(rgbd_seq, tmp_path):
     from showme.annotate.pipeline import AnnotateConfig, annotate
 
@@ -140,6 +142,7 @@ def test_release_files_are_not_replaced_without_overwrite(rgbd_seq, tmp_path):
     annotate(seq_dir, AnnotateConfig(init=str(init)), ["track"])  # ours now: no --overwrite needed
 
 
+@pytest.mark.slow
 def test_refinement_lowers_pose_errors_of_perturbed_poses(rgbd_seq, tmp_path):
     from showme.annotate.refine import RefineConfig, refine_poses
     from showme.annotate.voxel_scan import voxelize_scan
@@ -175,6 +178,7 @@ def test_refinement_lowers_pose_errors_of_perturbed_poses(rgbd_seq, tmp_path):
         assert (loss["after"] < loss["before"]) == (f not in res.kept_input)
 
 
+@pytest.mark.slow
 def test_anny_hand_registration_recovers_the_gt_hand(rgbd_seq):
     from showme.annotate.hand_fit import HandFitConfig, register_hand
 

@@ -85,6 +85,7 @@ def _bench_cmd(data: Path, out: Path, *extra: str) -> list[str]:
             "--workers", "1", *extra]
 
 
+@pytest.mark.slow
 def test_sigkill_resumes_to_the_same_database(bench_data, tmp_path):
     out = tmp_path / "run"
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
@@ -118,6 +119,7 @@ def test_sigkill_resumes_to_the_same_database(bench_data, tmp_path):
     assert comparable(ResultsStore(out).cells()) == comparable(ResultsStore(ref_out).cells())
 
 
+@pytest.mark.slow
 def test_ray_executor_gives_the_same_results(local_run, bench_data, tmp_path):
     pytest.importorskip("ray")
     out = tmp_path / "ray"

@@ -81,7 +81,8 @@ def test_colmap_database_round_trip(tmp_path):
                       np.zeros((n, 8), np.float32), (320, 240)) for n in (50, 60, 40)]
     matches = {(0, 1): np.array([[0, 5], [3, 7], [49, 59]]), (1, 2): np.array([[1, 2]]), (0, 2): np.zeros((0, 2))}
     intr = [Intrinsics(300.0 + k, 301.0, 160.0, 120.0, 320, 240) for k in range(3)]
-    ids = write_database(tmp_path / "db.db", ["a.png", "b.png", "c.png"], intr, feats, matches, shared_camera=False)
+    ids = write_database(tmp_path / "db.db", ["a.png", "b.png", "c.png"], intr, feats, matches, shared_camera=False,
+                         min_matches=1)
     db = pycolmap.Database.open(str(tmp_path / "db.db"))
     try:
         assert db.num_images() == 3 and db.num_cameras() == 3
@@ -96,6 +97,78 @@ def test_colmap_database_round_trip(tmp_path):
         assert np.allclose(cam.params, [301.0, 301.0, 160.0, 120.0])
     finally:
         db.close()
+
+
+def test_matches_written_one_to_one_and_only_when_enough(tmp_path):
+    """A keypoint repeated in a pair's matches (COLMAP's solvers abort the process on it) is kept once; a
+    pair under ``min_matches`` is left out; ``capped_matches`` keeps a seeded subset in order."""
+    import pycolmap
+
+    from showme.geometry.camera import Intrinsics
+    from showme.poses.features.colmap_db import capped_matches, unique_matches, write_database
+
+    m = np.array([[0, 1], [0, 2], [3, 1], [4, 4], [5, 4], [6, 6]])
+    assert unique_matches(m).tolist() == [[0, 1], [4, 4], [6, 6]]
+    rng = np.random.default_rng(1)
+    feats = [Features(rng.uniform(0, 300, (30, 2)).astype(np.float32), np.ones(30, np.float32),
+                      np.zeros((30, 8), np.float32), (320, 240)) for _ in range(3)]
+    many = np.stack([np.arange(20), np.arange(20)], 1)
+    matches = {(0, 1): many, (1, 2): many[:10], (0, 2): np.concatenate([many, many])}
+    ids = write_database(tmp_path / "db.db", ["a.png", "b.png", "c.png"],
+                         [Intrinsics(300.0, 300.0, 160.0, 120.0, 320, 240)] * 3, feats, matches, shared_camera=True,
+                         min_matches=15)
+    db = pycolmap.Database.open(str(tmp_path / "db.db"))
+    try:
+        assert db.num_cameras() == 1
+        assert np.array_equal(np.asarray(db.read_matches(ids["a.png"], ids["b.png"])), many)
+        assert not db.exists_matches(ids["b.png"], ids["c.png"])
+        assert np.array_equal(np.asarray(db.read_matches(ids["a.png"], ids["c.png"])), many)
+    finally:
+        db.close()
+    capped = capped_matches(matches, 8, seed=0)
+    assert len(capped[(0, 1)]) == 8 and np.all(np.diff(capped[(0, 1)][:, 0]) > 0)
+    assert np.array_equal(capped_matches(matches, 8, seed=0)[(0, 1)], capped[(0, 1)])
+    assert capped_matches(matches, 0) is matches
+
+
+def test_verification_keeps_a_true_pair_and_drops_one_mostly_wrong(tmp_path):
+    """COLMAP's verification of two synthetic views of 200 points seen by a camera that turned 10
+    degrees: with every match true the pair passes as calibrated (the intrinsics are known); with 60
+    true and 140 random matches a model still fits the true ones, and ``min_inlier_ratio`` 0.5 is what
+    drops the pair."""
+    from scipy.spatial.transform import Rotation
+
+    from showme.geometry.camera import Intrinsics
+    from showme.poses.features.colmap_db import verify, write_database
+
+    rng = np.random.default_rng(0)
+    K = Intrinsics(500.0, 500.0, 320.0, 240.0, 640, 480)
+    X = rng.uniform([-0.3, -0.2, 1.8], [0.3, 0.2, 2.4], (200, 3))
+    R = Rotation.from_euler("y", 10, degrees=True).as_matrix()
+    t = np.array([-0.35, 0.0, 0.05])
+
+    def proj(P):
+        uv = P @ K.K.T
+        return (uv[:, :2] / uv[:, 2:]).astype(np.float32)
+
+    f0 = Features(proj(X), np.ones(200, np.float32), np.zeros((200, 8), np.float32), (640, 480))
+    f1 = Features(proj(X @ R.T + t), np.ones(200, np.float32), np.zeros((200, 8), np.float32), (640, 480))
+    true = np.stack([np.arange(200), np.arange(200)], 1)
+    wrong = np.concatenate([true[:60], np.stack([np.arange(60, 200), rng.permutation(np.arange(60, 200))], 1)])
+    for matches, ratio, passes in ((true, 0.5, True), (wrong, 0.0, True), (wrong, 0.5, False)):
+        db = tmp_path / f"db_{len(matches)}_{ratio}_{passes}.db"
+        write_database(db, ["a.png", "b.png"], [K, K], [f0, f1], {(0, 1): matches}, shared_camera=True)
+        assert verify(db, 2.0, 30, num_threads=1, min_inlier_ratio=ratio) == int(passes), (ratio, passes)
+        if passes and ratio:  # the known intrinsics are used: the calibrated (essential matrix) model
+            import pycolmap
+
+            d = pycolmap.Database.open(str(db))
+            try:
+                (geometry,) = d.read_two_view_geometries()[1]
+                assert geometry.config == pycolmap.TwoViewGeometryConfiguration.CALIBRATED
+                assert len(geometry.inlier_matches) == 200
+            finally:
+                d.close()
 
 
 def test_image_pairs_follow_colmap_sequential_pairing():
@@ -133,6 +206,8 @@ def test_unknown_backend_and_setting_are_clear_errors(hand_seq, tmp_path):
     # through sfm: refused before any frame is prepared (no work folder written)
     with pytest.raises(ShowmeError, match="unknown setting"):
         estimate_poses(hand_seq, "sfm", tmp_path / "q" / "p.json", {"features": "xfeat", "matcher": {"k": 1}})
+    with pytest.raises(ShowmeError, match="verify_min_inlier_ratio must be within 0-1"):
+        estimate_poses(hand_seq, "sfm", tmp_path / "q" / "p.json", {"features": "xfeat", "verify_min_inlier_ratio": 5})
     assert not (tmp_path / "q").exists()
 
 

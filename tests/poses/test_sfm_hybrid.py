@@ -102,6 +102,7 @@ ROBOVISION = Path(__file__).resolve().parents[3] / "shared" / "data" / "robovisi
 
 
 @pytest.mark.skipif(not ROBOVISION.is_dir(), reason="../shared/data/robovision not available")
+@pytest.mark.slow
 def test_global_mapper_registers_a_real_ring_of_cameras(tmp_path):
     from showme.importers.robovision import import_robovision
     from showme.poses.sfm import REAL_DARK_CONF

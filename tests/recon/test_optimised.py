@@ -43,7 +43,7 @@ def fast(method: str) -> dict:
     return dict(SDF_FAST if method == "sdf" else FAST)
 
 
-@pytest.mark.parametrize("method", ["fdr", "sdf"])
+@pytest.mark.parametrize("method", ["fdr", pytest.param("sdf", marks=pytest.mark.slow)])
 def test_optimised_methods_reconstruct_a_sphere(sphere_views, method):
     res = get_method(method, dict(fast(method), refine_poses=False)).reconstruct(sphere_views, None)
     r = np.linalg.norm(res.mesh.vertices, axis=1)
@@ -52,13 +52,14 @@ def test_optimised_methods_reconstruct_a_sphere(sphere_views, method):
     assert res.info["iterations"] == 240 and not res.interrupted
 
 
-@pytest.mark.parametrize("method", ["fdr", "sdf"])
+@pytest.mark.parametrize("method", ["fdr", pytest.param("sdf", marks=pytest.mark.slow)])
 def test_optimised_methods_reconstruct_a_box(box_views, method):
     res = get_method(method, dict(fast(method), refine_poses=False)).reconstruct(box_views, None)
     d = box_surface_distance(res.mesh.vertices)
     assert np.median(d) < 0.002 and np.percentile(d, 90) < 0.006
 
 
+@pytest.mark.slow
 def test_sdf_pose_refinement_reduces_a_rotation_error(sphere_views, box_views):
     from showme.geometry.rotations import rotvec_to_matrix
     from showme.recon.views import ViewSet
@@ -72,6 +73,7 @@ def test_sdf_pose_refinement_reduces_a_rotation_error(sphere_views, box_views):
     assert after < 0.8 * before
 
 
+@pytest.mark.slow
 def test_sdf_pose_refinement_on_time_knots_reduces_a_smooth_drift(box_views):
     """Stage-1 errors are drift: a correction piecewise linear in the frame order (a knot every 4 views)
     undoes a smooth rotation drift of up to 2 degrees."""

@@ -68,6 +68,7 @@ def test_empty_masks_and_missing_poses_give_one_line_errors(full_seq, tmp_path):
     assert not (tmp_path / "b.ply").exists()
 
 
+@pytest.mark.slow
 def test_cli_reconstruct_writes_mesh_settings_and_refined_poses(full_seq, tmp_path):
     out = tmp_path / "sdf.ply"
     r = runner.invoke(app, ["reconstruct", str(full_seq), "--poses", "gt", "--method", "sdf", "--out", str(out),

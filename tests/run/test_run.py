@@ -80,6 +80,7 @@ def default_run(video, tmp_path_factory):
     return out, rec, f, rot
 
 
+@pytest.mark.slow
 def test_video_in_mesh_out_and_rerun_reuses(video, default_run):
     path, seq = video
     out, rec, f, rot = default_run
@@ -105,6 +106,7 @@ def test_video_in_mesh_out_and_rerun_reuses(video, default_run):
     assert again["stages"]["mesh"]["seconds"] == st["mesh"]["seconds"]  # nothing redone
 
 
+@pytest.mark.slow
 def test_true_intrinsics_score_higher(video, default_run, tmp_path):
     path, seq = video
     K = seq.intrinsics()

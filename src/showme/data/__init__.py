@@ -1,6 +1,6 @@
 """Sequences in the SHOWMe release layout: reading, writing, validating.
 
-See ``docs/data-format.md`` in the README for the layout.
+The layout: ``docs/data-format.md``.
 """
 
 from showme.data.sequence import Sequence, open_dataset, open_sequence

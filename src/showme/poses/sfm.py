@@ -7,6 +7,12 @@
   estimated mask would pull the poses towards the camera's own (null) motion;
 - one shared pinhole camera with the known intrinsics, fixed (one camera per frame when the sequence
   has per-frame intrinsics);
+- ``features``: COLMAP's SIFT (``sift``) or a learned backend (:mod:`showme.poses.features`), whose
+  keypoints (inside the undilated masks) and matches (at most ``max_matches_per_pair`` a pair) go into
+  COLMAP's database; a pair counts when COLMAP's verification finds ``verify_min_inliers`` inliers
+  within ``verify_max_error_px`` making ``verify_min_inlier_ratio`` of its matches: between distant
+  frames a learned matcher's mutual nearest neighbours are mostly wrong, and at 4 px a fundamental
+  matrix fits most of them;
 - exhaustive matching for short sequences (up to ``exhaustive_max_frames``), else sequential matching
   with ``overlap`` neighbours (plus quadratic overlap); loop detection is off (it needs a vocabulary
   file from the internet);
@@ -167,7 +173,8 @@ class StructureFromMotion(PoseMethod):
                     "min_model_size": 3, "num_threads": -1, "seed": 0, "clahe_clip": 3.0,
                     "domain_size_pooling": False, "estimate_affine_shape": False, "guided_matching": False, "init_min_num_inliers": 100, "abs_pose_min_num_inliers": 30,
                     "min_num_matches": 15, "refine_focal": False, "mapper": "incremental", "static_filter": "auto",
-                    "features": DEFAULT_FEATURES, "extractor": {}, "matcher": {}, "verify_max_error_px": 4.0,
+                    "features": DEFAULT_FEATURES, "extractor": {}, "matcher": {}, "verify_max_error_px": 2.0,
+                    "verify_min_inliers": 30, "verify_min_inlier_ratio": 0.5, "max_matches_per_pair": 200,
                     "contrast_adapt": True}
 
     def estimate(self, seq: Sequence, work_dir=None) -> PosesFile:
@@ -178,6 +185,10 @@ class StructureFromMotion(PoseMethod):
         if c["mapper"] not in ("incremental", "global", "both"):
             raise ShowmeError(f"sfm: unknown mapper '{c['mapper']}'", None, "use incremental, global or both")
         backend = get_backend(c["features"])
+        if not 0.0 <= float(c["verify_min_inlier_ratio"]) <= 1.0 or int(c["max_matches_per_pair"]) < 0:
+            raise ShowmeError(f"sfm: verify_min_inlier_ratio must be within 0-1 (not {c['verify_min_inlier_ratio']}) "
+                              f"and max_matches_per_pair 0 or more (not {c['max_matches_per_pair']})", None,
+                              "e.g. --set verify_min_inlier_ratio=0.5 --set max_matches_per_pair=200 (0: all)")
         # the extractor and matcher settings are checked here, before any frame is prepared
         components = None if backend.name == "sift" else build_backend(backend, c["extractor"], c["matcher"])
         work = Path(work_dir or ".") / f"sfm_{seq.seq_id}"
@@ -187,7 +198,10 @@ class StructureFromMotion(PoseMethod):
         img_dir.mkdir(parents=True)
         mask_dir.mkdir()
         masks = MaskSource(seq, sfm_mask_source(seq, c["masks"]), c["sleeve_rgb"])
-        kernel = np.ones((2 * c["mask_dilate_px"] + 1,) * 2, np.uint8)
+        # SIFT's masks are dilated (its keypoints need the silhouette's edge); a learned backend keeps
+        # the keypoints on the hand-object itself: one on the band around it sits on the static background
+        dilate_px = c["mask_dilate_px"] if backend.name == "sift" else 0
+        kernel = np.ones((2 * dilate_px + 1,) * 2, np.uint8)
         static_filter = c["static_filter"]
         if static_filter not in ("auto", True, False):
             raise ShowmeError(f"sfm: static_filter must be auto, true or false, not {static_filter!r}", None,
@@ -358,7 +372,7 @@ class StructureFromMotion(PoseMethod):
                           names: list[str], work_dir, mask_source: str, timings: dict) -> str:
         """The backend's features and matches (cached beside the work folder) written into ``db`` and
         verified by COLMAP; returns the pairing used."""
-        from showme.poses.features.colmap_db import image_pairs, verify, write_database
+        from showme.poses.features.colmap_db import capped_matches, image_pairs, verify, write_database
         from showme.poses.features.run import extract_features, match_features
 
         c = self.conf
@@ -376,9 +390,11 @@ class StructureFromMotion(PoseMethod):
         timings["match_s"] = time.perf_counter() - t0
         t0 = time.perf_counter()
         fids = [n[:-4] for n in names]
-        write_database(db, names, [seq.intrinsics(f) for f in fids], feats, matches,
-                       shared_camera=not seq.has_per_frame_intrinsics)
-        verified = verify(db, c["verify_max_error_px"], num_threads=c["num_threads"], seed=c["seed"])
+        write_database(db, names, [seq.intrinsics(f) for f in fids], feats,
+                       capped_matches(matches, c["max_matches_per_pair"], c["seed"]),
+                       shared_camera=not seq.has_per_frame_intrinsics, min_matches=c["verify_min_inliers"])
+        verified = verify(db, c["verify_max_error_px"], c["verify_min_inliers"], num_threads=c["num_threads"],
+                          seed=c["seed"], min_inlier_ratio=c["verify_min_inlier_ratio"])
         timings["verify_s"] = time.perf_counter() - t0
         logger.info("%s [sfm %s]: %d keypoints per frame (median), %d pairs matched, %d verified", seq.seq_id,
                     backend.name, int(np.median([len(f) for f in feats])) if feats else 0, len(pairs), verified)

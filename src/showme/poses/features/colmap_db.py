@@ -16,13 +16,41 @@ import numpy as np
 from showme.poses.features.base import Features
 
 
+def unique_matches(m: np.ndarray) -> np.ndarray:
+    """``m`` (``Mx2`` indices) with each keypoint of either image in one match at most (the first kept):
+    COLMAP's two-view solvers abort the process on repeated correspondences."""
+    m = np.asarray(m, np.int64).reshape(-1, 2)
+    if len(m) == 0:
+        return m
+    _, first0 = np.unique(m[:, 0], return_index=True)
+    m = m[np.sort(first0)]
+    _, first1 = np.unique(m[:, 1], return_index=True)
+    return m[np.sort(first1)]
+
+
+def capped_matches(matches: dict[tuple[int, int], np.ndarray], max_per_pair: int,
+                   seed: int = 0) -> dict[tuple[int, int], np.ndarray]:
+    """At most ``max_per_pair`` matches of each pair (a seeded random subset, in their order; ``0``: all).
+    A learned matcher gives hundreds of matches between neighbouring frames, many times what the
+    mapper needs: the subset keeps every pair's geometry and tracks and takes a share of the outliers
+    out with the rest."""
+    if max_per_pair <= 0:
+        return matches
+    rng = np.random.default_rng(seed)
+    return {kl: (m[np.sort(rng.choice(len(m), max_per_pair, replace=False))] if len(m) > max_per_pair else m)
+            for kl, m in matches.items()}
+
+
 def write_database(db_path: Path, names: list[str], intrinsics: list, features: list[Features],
-                   matches: dict[tuple[int, int], np.ndarray], shared_camera: bool) -> dict[str, int]:
+                   matches: dict[tuple[int, int], np.ndarray], shared_camera: bool,
+                   min_matches: int = 15) -> dict[str, int]:
     """Write a new COLMAP database at ``db_path``; returns the image id of each name.
 
     ``names[k]``: the image file name of frame ``k``; ``intrinsics[k]``: its
     :class:`~showme.data.intrinsics.Intrinsics` (``fx fy cx cy``, pixels); ``features[k]``: its keypoints;
-    ``matches[(k, l)]``: ``Mx2`` indices into ``features[k]`` and ``features[l]``.
+    ``matches[(k, l)]``: ``Mx2`` indices into ``features[k]`` and ``features[l]`` (made one-to-one by
+    :func:`unique_matches`; a pair with fewer than ``min_matches`` is not written: the verification
+    could not pass it).
     """
     import pycolmap
 
@@ -37,12 +65,16 @@ def write_database(db_path: Path, names: list[str], intrinsics: list, features: 
                 w, h = f.image_size
                 camera = pycolmap.Camera(model="PINHOLE", width=int(w), height=int(h),
                                          params=[float(K.fx), float(K.fy), float(K.cx), float(K.cy)])
+                # known intrinsics: without the prior flag COLMAP verifies every pair with a fundamental
+                # matrix only (UNCALIBRATED), never the essential matrix of the calibrated camera
+                camera.has_prior_focal_length = True
                 camera_id = db.write_camera(camera)
             image_id = db.write_image(pycolmap.Image(name=name, camera_id=camera_id))
             db.write_keypoints(image_id, np.ascontiguousarray(f.keypoints + 0.5, np.float32).reshape(-1, 2))
             ids.append(image_id)
         for (k, l), m in matches.items():
-            if len(m):
+            m = unique_matches(m)
+            if len(m) >= max(1, min_matches):
                 db.write_matches(ids[k], ids[l], np.ascontiguousarray(m, np.uint32).reshape(-1, 2))
     finally:
         db.close()
@@ -50,20 +82,24 @@ def write_database(db_path: Path, names: list[str], intrinsics: list, features: 
 
 
 def verify(db_path: Path, max_error_px: float = 4.0, min_num_inliers: int = 15, num_threads: int = -1,
-           seed: int = 0) -> int:
-    """COLMAP's geometric verification of every matched pair; returns the number of verified pairs."""
+           seed: int = 0, min_inlier_ratio: float = 0.0) -> int:
+    """COLMAP's geometric verification of every matched pair (RANSAC threshold ``max_error_px``; a pair
+    passes with at least ``min_num_inliers`` inliers making at least ``min_inlier_ratio`` of its
+    matches); returns the number of verified pairs."""
     import pycolmap
 
     two_view = pycolmap.TwoViewGeometryOptions()
     two_view.min_num_inliers = int(min_num_inliers)
+    two_view.min_inlier_ratio = float(min_inlier_ratio)
     two_view.ransac.max_error = float(max_error_px)
     two_view.ransac.random_seed = int(seed)
     verifier = pycolmap.GeometricVerifierOptions()
     verifier.num_threads = int(num_threads)
     pycolmap.geometric_verification(str(db_path), verifier_options=verifier, two_view_geometry_options=two_view)
     db = pycolmap.Database.open(str(db_path))
-    try:
-        return int(db.num_verified_image_pairs())
+    try:  # a pair that failed has no geometry, or one without inliers (num_verified_image_pairs counts it)
+        _, geometries = db.read_two_view_geometries()
+        return sum(1 for g in geometries if int(g.config) >= 2 and len(g.inlier_matches) > 0)
     finally:
         db.close()
 
