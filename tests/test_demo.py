@@ -20,7 +20,9 @@ def test_demo_runs_the_pipeline_and_writes_the_report(tmp_path):
     # stage 2: the visual hull from every pose source and fdr from the hybrid's poses, scored
     assert set(res["recon"]) == {"gt+vh", "sfm+vh", "hand-fixed+vh", "hybrid+vh", "hybrid+fdr"}
     assert 30 < res["recon"]["gt+vh"]["F@5mm (%)"] <= 100
-    assert 0 <= res["recon"]["hybrid+fdr"]["F@5mm (%)"] <= 100
+    # fdr from the hybrid's poses: 82.9 measured (2026-12-17), above the visual hull from the same poses (60.7)
+    assert 70 < res["recon"]["hybrid+fdr"]["F@5mm (%)"] <= 100
+    assert res["recon"]["hybrid+fdr"]["F@5mm (%)"] > res["recon"]["hybrid+vh"]["F@5mm (%)"] + 10
     # the HTML report exists with its tables and images
     page = (tmp_path / "out" / "run" / "report" / "index.html").read_text()
     assert 'id="table2"' in page and 'id="table3"' in page
