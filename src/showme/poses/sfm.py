@@ -322,6 +322,8 @@ class StructureFromMotion(PoseMethod):
                        factors: dict[str, float], use_masks: bool, timings: dict) -> str:
         """COLMAP's SIFT extraction and matching into ``db``, each image's thresholds scaled by its
         ``factors[name]`` (:func:`contrast_factor`); returns the pairing used."""
+        from showme.poses.features.colmap_db import pairing_label
+
         pycolmap = _import_pycolmap()
         c = self.conf
         sift = pycolmap.SiftExtractionOptions()
@@ -358,21 +360,20 @@ class StructureFromMotion(PoseMethod):
         match.guided_matching = c["guided_matching"]
         if len(names) <= c["exhaustive_max_frames"]:
             pycolmap.match_exhaustive(db, matching_options=match, device=pycolmap.Device.cpu)
-            timings["match_s"] = time.perf_counter() - t0
-            return "exhaustive"
-        pair = pycolmap.SequentialPairingOptions()
-        pair.overlap = c["overlap"]
-        pair.quadratic_overlap = True
-        pair.loop_detection = False
-        pycolmap.match_sequential(db, matching_options=match, pairing_options=pair, device=pycolmap.Device.cpu)
+        else:
+            pair = pycolmap.SequentialPairingOptions()
+            pair.overlap = c["overlap"]
+            pair.quadratic_overlap = True
+            pair.loop_detection = False
+            pycolmap.match_sequential(db, matching_options=match, pairing_options=pair, device=pycolmap.Device.cpu)
         timings["match_s"] = time.perf_counter() - t0
-        return f"sequential (overlap {c['overlap']}, quadratic)"
+        return pairing_label(len(names), c["exhaustive_max_frames"], c["overlap"])
 
     def _learned_database(self, seq: Sequence, backend, components, db: Path, img_dir: Path, mask_dir: Path,
                           names: list[str], work_dir, mask_source: str, timings: dict) -> str:
         """The backend's features and matches (cached beside the work folder) written into ``db`` and
         verified by COLMAP; returns the pairing used."""
-        from showme.poses.features.colmap_db import capped_matches, image_pairs, verify, write_database
+        from showme.poses.features.colmap_db import capped_matches, image_pairs, pairing_label, verify, write_database
         from showme.poses.features.run import extract_features, match_features
 
         c = self.conf
@@ -398,6 +399,4 @@ class StructureFromMotion(PoseMethod):
         timings["verify_s"] = time.perf_counter() - t0
         logger.info("%s [sfm %s]: %d keypoints per frame (median), %d pairs matched, %d verified", seq.seq_id,
                     backend.name, int(np.median([len(f) for f in feats])) if feats else 0, len(pairs), verified)
-        if len(names) <= c["exhaustive_max_frames"]:
-            return f"exhaustive, {backend.name}"
-        return f"sequential (overlap {c['overlap']}, quadratic), {backend.name}"
+        return f"{pairing_label(len(names), c['exhaustive_max_frames'], c['overlap'])}, {backend.name}"

@@ -122,3 +122,10 @@ def image_pairs(num_frames: int, exhaustive_max_frames: int, overlap: int, quadr
                 if d > overlap and i + d < n:
                     pairs.add((i, i + d))
     return sorted(pairs)
+
+
+def pairing_label(num_frames: int, exhaustive_max_frames: int, overlap: int) -> str:
+    """How :func:`image_pairs` (and COLMAP's own matchers in ``sfm``) pair ``num_frames`` frames, in words."""
+    if num_frames <= exhaustive_max_frames:
+        return "exhaustive"
+    return f"sequential (overlap {overlap}, quadratic)"
