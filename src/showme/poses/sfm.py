@@ -301,8 +301,8 @@ class StructureFromMotion(PoseMethod):
         info = {"pairing": pairing, "num_models": len(models), "model_sizes": [len(m) for m in models],
                 "object_centres": centres,  # median of each model's 3-D points (hand-object pixels only)
                 "depth_scales": depth_scales,  # metres per model unit, from the sensor depth (None without depth)
-                "cameras": cameras,
-                "tracks_file": f"{work.name}/tracks.npz",  # beside the poses file: points and observations  # per model: the PINHOLE params fx, fy, cx, cy of each camera after mapping
+                "cameras": cameras,  # per model: the PINHOLE params fx, fy, cx, cy of each camera after mapping
+                "tracks_file": f"{work.name}/tracks.npz",  # beside the poses file: points and observations
                 "other_models": [{f: T.tolist() for f, T in m.items()} for m in models[1:]],
                 "features": backend.name, "mask_source": masks.source,
                 "contrast_factor": round(seq_factor, 3),  # the thresholds' scale (1: ordinary contrast)
