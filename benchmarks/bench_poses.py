@@ -6,12 +6,12 @@ the hand methods) and rigid transforms (rotation error, translation error, detec
 relative pose quality at the three thresholds (mean and std over sequences), then the @(5cm & 10deg)
 quality split by object size and texture class, and the mean runtime per sequence.
 
-Rows ``hybrid-rgb`` (``--set depth=off``: SfM + hand only, the paper's RGB setting),
-``hybrid-noba`` (no joint refinement) and ``hybrid-depthmasks`` (masks from the depth segmentation
-instead of the sequence's own; run it with its own ``--out``, since its SfM and hand runs differ) are
-the hybrid with other settings; so are ``hybrid-photometric`` (grey levels in the odometry),
-``hybrid-fullba`` (SfM's points and the hand keypoints in the pose graph) and ``hybrid-rgb-ba`` (the
-RGB-only route with its adjustment), the choices behind the defaults.
+A method may be a registered preset (``showme methods`` lists them): ``hybrid-rgb`` (``depth=off``:
+SfM + hand only, the paper's RGB setting), ``hybrid-noba`` (no joint refinement) and
+``hybrid-depthmasks`` (masks from the depth segmentation instead of the sequence's own; run it with its
+own ``--out``, since its SfM and hand runs differ); ``hybrid-photometric`` (grey levels in the
+odometry), ``hybrid-fullba`` (SfM's points and the hand keypoints in the pose graph) and
+``hybrid-rgb-ba`` (the RGB-only route with its adjustment) are the choices behind the defaults.
 
 Run: .venv/bin/python benchmarks/bench_poses.py [DATA] [--out OUT] [--methods a,b,...] [--sequences ID,...]
 """
@@ -25,16 +25,6 @@ from pathlib import Path
 import numpy as np
 
 METHODS = "sfm,hand,hand-median,hand-fixed,hand-smooth,hybrid,hybrid-rgb"
-#: rows that are a registered method with other settings: name -> (method, settings)
-VARIANTS = {"hybrid-rgb": ("hybrid", {"depth": "off"}),  # the RGB-only route (SfM + hand), as in the paper
-            "hybrid-noba": ("hybrid", {"joint_ba": False}),  # the odometry backbone without the pose graph
-            # masks from the depth segmentation (what the real release, which ships no masks, gets)
-            "hybrid-depthmasks": ("hybrid", {"masks": "depth"}),
-            # the choices behind the hybrid's defaults
-            "hybrid-photometric": ("hybrid", {"odometry": {"photometric": True}}),  # grey levels in the odometry
-            "hybrid-fullba": ("hybrid", {"ba_sources": ["sfm", "hand", "odometry"]}),  # SfM + hand in the graph
-            "hybrid-rgb-ba": ("hybrid", {"depth": "off", "ba_sources": ["sfm", "hand"]})}  # RGB route adjusted
-
 
 def main() -> None:
     ap = argparse.ArgumentParser()
@@ -65,8 +55,7 @@ def main() -> None:
         gt = seq.gt_poses()
         for m in methods:
             out = Path(args.out) / seq.seq_id / f"poses_{m}.json"
-            method, conf = VARIANTS.get(m, (m, None))
-            pf, path = estimate_poses(seq, method, out, conf)
+            pf, path = estimate_poses(seq, m, out)  # a method, or a preset of one (`showme methods`)
             r = evaluate_rigid(pf.poses, gt, metric_scale=pf.metric_scale)
             row = {"seq": seq.seq_id, "size": seq.meta.get("size_class"), "texture": seq.meta.get("texture_class"),
                    "rot": r["rot_err_deg"], "trans": r["trans_err_m"], "det": r["detection_rate"],

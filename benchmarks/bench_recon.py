@@ -30,25 +30,16 @@ from pathlib import Path
 import numpy as np
 
 SHARED = Path(__file__).resolve().parents[2] / "shared"
-REFERENCE = {"vh-strict": ("vh", {"alpha": 0}), "sdf-fixed": ("sdf", {"refine_poses": False}),
-             # the carving after the pose pass with the configuration's step decay (to a tenth), not sdf's
-             # constant step there
-             "sdf-decay": ("sdf", {"carving_after_pass": {}})}
-
-
-def method_and_conf(name: str):
-    return REFERENCE.get(name, (name, {}))
 
 
 def run_one(seq, poses, source, name, out_dir, masks):
     from showme.errors import ShowmeError
     from showme.recon.run import reconstruct, settings_path
 
-    method, conf = method_and_conf(name)
     out = out_dir / source / name / f"{seq.seq_id}.ply"
     try:
         t0 = time.time()
-        reconstruct(seq, poses, method, out=out, conf=conf, masks=masks)
+        reconstruct(seq, poses, name, out=out, masks=masks)  # a method, or a preset of one (`showme methods`)
         rec = json.loads(settings_path(out).read_text())
         return out, rec, None, time.time() - t0
     except ShowmeError as e:

@@ -4,14 +4,14 @@
 The video is encoded here from a synthetic sequence (`--frames` frames at 30 frames/s, generated once into
 bench_data/run_video/); `showme run` then runs with its defaults (hybrid poses, the vh preview, sdf) and
 no intrinsics, in a fresh folder, as a user's video would. With --true-intrinsics it is given the
-sequence's camera instead; --poses-set KEY=VALUE passes stage-1 settings (e.g.
---poses-set 'sfm={"static_filter": false}' for SfM without its static-pixel filter). Prints the
+sequence's camera instead; --set METHOD.KEY=VALUE passes settings as `showme run --set` does (e.g.
+--set hybrid.sfm.static_filter=false for SfM without its static-pixel filter). Prints the
 rotation error of the poses against the sequence's GT (after a similarity alignment) too.
 
 With --focal-scale F the synthetic camera's focal length is F times the release camera's (the object held
 F times farther away), for a camera far from the default intrinsics.
 
-Run: .venv/bin/python benchmarks/bench_run.py [--frames 600] [--recon sdf] [--true-intrinsics] [--poses-set K=V]
+Run: .venv/bin/python benchmarks/bench_run.py [--frames 600] [--recon sdf] [--true-intrinsics] [--set METHOD.K=V]
      [--focal-scale F]
 """
 
@@ -40,7 +40,8 @@ def main() -> None:
     ap.add_argument("--frames", type=int, default=600)
     ap.add_argument("--recon", default="sdf")
     ap.add_argument("--true-intrinsics", action="store_true")
-    ap.add_argument("--poses-set", action="append", default=[], help="stage-1 setting KEY=VALUE (repeatable)")
+    ap.add_argument("--set", dest="settings", action="append", default=[],
+                    help="setting METHOD.KEY=VALUE of showme run (repeatable)")
     ap.add_argument("--focal-scale", type=float, default=1.0,
                     help="the synthetic camera's focal length over the release camera's (showme synth --focal-scale)")
     args = ap.parse_args()
@@ -58,12 +59,12 @@ def main() -> None:
         vw.release()
         print(f"generated {args.frames} frames and encoded {video} in {time.time() - t0:.0f} s")
     seq = open_sequence(next(p for p in (base / "data").iterdir() if p.is_dir()))
-    tag = "".join(c if c.isalnum() else "_" for c in "_".join(args.poses_set))[:40]
+    tag = "".join(c if c.isalnum() else "_" for c in "_".join(args.settings))[:40]
     out = base / f"out_{args.recon}{'_K' if args.true_intrinsics else ''}{'_' + tag if tag else ''}"
     shutil.rmtree(out, ignore_errors=True)
     cmd = [sys.executable, "-m", "showme", "run", str(video), "--out", str(out), "--recon", args.recon]
-    for item in args.poses_set:
-        cmd += ["--poses-set", item]
+    for item in args.settings:
+        cmd += ["--set", item]
     if args.true_intrinsics:
         K = seq.intrinsics()
         cmd += ["--fx", str(K.fx), "--fy", str(K.fy), "--cx", str(K.cx), "--cy", str(K.cy)]
@@ -82,7 +83,7 @@ def main() -> None:
     print(f"   total      {total:7.1f} s wall (target: under 600 s on 2 cores)")
     metric = rec["stages"]["poses"]["metric_scale"]
     print(f"   poses      rotation error {pose_rotation_error(out, seq, metric):.2f} deg against the GT "
-          f"(after a {'rigid' if metric else 'similarity'} alignment){'; settings ' + str(args.poses_set) if args.poses_set else ''}")
+          f"(after a {'rigid' if metric else 'similarity'} alignment){'; settings ' + str(args.settings) if args.settings else ''}")
     if (out / "mesh.poses.json").is_file():
         print(f"   poses      rotation error {pose_rotation_error(out, seq, metric, 'mesh.poses.json'):.2f} deg "
               f"after {args.recon}'s refinement (mesh.poses.json)")

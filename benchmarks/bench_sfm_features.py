@@ -2,7 +2,7 @@
 
 Two parts, one table each:
 - the three real Robovision scenes of ../shared/data/robovision (12 calibrated cameras, no masks),
-  with default settings but the backend: registered views and rotation / translation error after a
+  with default settings but the backend (``auto``: the default itself, and the backend it ran): registered views and rotation / translation error after a
   similarity alignment to the calibration (target: 12/12 and under 1 degree on each);
 - the `--preset bench` sequences (bench_data/synth_bench, generated when missing), `sfm` alone with the
   sequences' own masks: registered-frame share and relative pose quality @(5cm & 10deg), mean over the
@@ -41,7 +41,7 @@ seconds = time.time() - t0
 r = evaluate_rigid(pf.poses, seq.gt_poses(), metric_scale=False)
 print("RESULT " + json.dumps({"registered": pf.num_estimated, "frames": len(seq), "rot_err_deg": r["rot_err_deg"],
       "trans_err_m": r["trans_err_m"], "rpq": r["rel_pose_quality"], "seconds": seconds,
-      "timings": pf.info.get("timings", {}), "models": pf.info.get("model_sizes"),
+      "timings": pf.info.get("timings", {}), "models": pf.info.get("model_sizes"), "features": pf.info.get("features"),
       "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
 """
 
@@ -69,16 +69,19 @@ def robovision(backends: list[str], work: Path) -> None:
     data = work / "robovision"
     import_robovision(ROBOVISION, data)
     print("\nRobovision, default settings but the backend (calibration as GT)")
-    print(f"| scene | backend | registered | rot. err deg | trans. err mm | s |\n|---|---|---|---|---|---|")
+    print(f"| scene | backend | ran | registered | rot. err deg | trans. err mm | extract s | match s | s | peak MB |\n"
+          "|---|---|---|---|---|---|---|---|---|---|")
     for scene in sorted(p for p in data.iterdir() if p.is_dir()):
         for b in backends:
             r = run_one(scene, b, work / "out" / scene.name / f"{b}.json")
             if "error" in r:
-                print(f"| {scene.name} | {b} | error: {r['error']} | | | |", flush=True)
+                print(f"| {scene.name} | {b} | error: {r['error']} | | | | | | | |", flush=True)
                 continue
             tr = None if r["trans_err_m"] is None else r["trans_err_m"] * 1e3
-            print(f"| {scene.name} | {b} | {r['registered']}/{r['frames']} | {fmt(r['rot_err_deg'])} | {fmt(tr)} | "
-                  f"{r['seconds']:.0f} |", flush=True)
+            t = r["timings"]
+            print(f"| {scene.name} | {b} | {r['features']} | {r['registered']}/{r['frames']} | {fmt(r['rot_err_deg'])} | "
+                  f"{fmt(tr)} | {t.get('extract_s', 0):.0f} | {t.get('match_s', 0):.0f} | {r['seconds']:.0f} | "
+                  f"{r['peak_mb']:.0f} |", flush=True)
 
 
 def synth(backends: list[str], data: Path, sequences: str, out: Path) -> None:
@@ -133,7 +136,8 @@ def synth(backends: list[str], data: Path, sequences: str, out: Path) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--backends", default="sift,xfeat,xfeat-dense,xfeat+lighterglue,disk+lightglue")
+    ap.add_argument("--backends", default="auto,sift,xfeat,xfeat-dense,xfeat+lighterglue,aliked+lightglue,disk+lightglue",
+                    help="backends, comma-separated; auto is sfm's default (the backend it picks is the 'ran' column)")
     ap.add_argument("--sequences", default="all")
     ap.add_argument("--data", default=str(ROOT / "bench_data" / "synth_bench"))
     ap.add_argument("--out", default=str(ROOT / "bench_data" / "sfm_features"))

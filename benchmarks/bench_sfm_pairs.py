@@ -79,8 +79,8 @@ def main() -> None:
         from showme.synth.generate import generate_dataset, preset
 
         generate_dataset(data, preset("bench"))
-    conf = StructureFromMotion.default_conf
-    kernel = np.ones((2 * conf["mask_dilate_px"] + 1,) * 2, np.uint8)
+    conf = StructureFromMotion.Settings()
+    kernel = np.ones((2 * conf.mask_dilate_px + 1,) * 2, np.uint8)
     seqs = [s for s in open_dataset(data) if args.sequences == "all" or s.seq_id in args.sequences.split(",")]
     print("| sequence | object | backend | keypoints | " + " | ".join(f"{d} apart: matches (on GT)" for d in STEPS)
           + " | extract s/frame | match s/pair |")
@@ -92,14 +92,14 @@ def main() -> None:
         frames = {}
         for i in idx:
             m = cv2.dilate(np.isin(seq.mask(fids[i]), (LABEL_HAND, LABEL_OBJECT)).astype(np.uint8), kernel) > 0
-            frames[i] = (normalise_contrast(seq.rgb(fids[i]), conf["clahe_clip"]), m)
+            frames[i] = (normalise_contrast(seq.rgb(fids[i]), conf.clahe_clip), m)
         for name in args.backends.split(","):
             if name == "sift":
                 ex = mt = OpenCVSift()
                 extract = ex.extract
             else:
                 ex, mt = build(get_backend(name))
-                extract = (lambda rgb, m, ex=ex: extract_in_mask(ex, rgb, m, conf["max_num_features"]))
+                extract = (lambda rgb, m, ex=ex: extract_in_mask(ex, rgb, m, conf.max_num_features))
             extract(*frames[0])  # the networks load once, outside the timing
             t0 = time.perf_counter()
             F = {i: extract(*frames[i]) for i in idx}

@@ -1,7 +1,7 @@
 """`sfm` on the three real Robovision scenes of ../shared/data/robovision, calibration as GT.
 
 Imports each scene into the SHOWMe layout (12 calibrated cameras -> 12 frames), runs `sfm`
-with the settings for dark, low-contrast images (showme.poses.sfm.REAL_DARK_CONF), the same with
+with the settings for dark, low-contrast images (the preset sfm-real-dark), the same with
 COLMAP's global mapper (GLOMAP) and with the defaults, and prints the registered views and the rotation / translation error after a
 similarity alignment to the calibration. Target: all 12 views, rotation error under 1 degree.
 
@@ -114,7 +114,6 @@ def main() -> None:
     from showme.evaluate.rigid import evaluate_rigid
     from showme.importers.robovision import import_robovision
     from showme.poses.run import estimate_poses
-    from showme.poses.sfm import REAL_DARK_CONF
 
     args = [a for a in sys.argv[1:] if not a.startswith("--")]
     src = Path(args[0]) if args else Path(__file__).resolve().parents[2] / "shared" / "data" / "robovision"
@@ -127,10 +126,12 @@ def main() -> None:
               f"{'trans.err mm':>12s} {'seconds':>8s}")
         for scene in sorted((Path(tmp) / "data").iterdir()):
             seq = open_sequence(scene)
-            for label, conf in (("real-dark", REAL_DARK_CONF), ("real-dark, global", {**REAL_DARK_CONF, "mapper": "global"}),
-                                ("default", {"masks": "none"})):
+            for label, method, conf in (("real-dark", "sfm-real-dark", None),
+                                        ("real-dark, global", "sfm-real-dark", {"mapper": "global"}),
+                                        ("default", "sfm", {"masks": "none"})):
                 t0 = time.time()
-                pf, _ = estimate_poses(seq, "sfm", Path(tmp) / "out" / scene.name / f"{label.replace(', ', '_')}.json", conf)
+                out = Path(tmp) / "out" / scene.name / f"{label.replace(', ', '_')}.json"
+                pf, _ = estimate_poses(seq, method, out, conf)  # the preset of `showme methods sfm`
                 r = evaluate_rigid(pf.poses, seq.gt_poses(), metric_scale=False)
                 rot = "-" if r["rot_err_deg"] is None else f"{r['rot_err_deg']:.2f}"
                 tr = "-" if r["trans_err_m"] is None else f"{r['trans_err_m'] * 1e3:.2f}"

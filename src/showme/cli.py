@@ -51,10 +51,26 @@ def _json_default(o):
     raise TypeError(type(o).__name__)
 
 
-def _feature_backends() -> list[str]:
-    from showme.poses.features.backends import BACKENDS
+def _help_with_methods(stage: str):
+    """A command class whose ``--help`` ends with ``stage``'s methods, presets and settings, read from the
+    registry when the help is shown (not at every start)."""
+    from typer.core import TyperCommand
 
-    return list(BACKENDS)
+    class WithMethods(TyperCommand):
+        def format_help(self, ctx, formatter):
+            from showme.methods import help_epilog
+
+            self.epilog = help_epilog(stage) if stage != "both" else help_epilog("poses") + "\n\n" + \
+                help_epilog("recon")
+            return super().format_help(ctx, formatter)
+
+    return WithMethods
+
+
+SET_HELP = ("Setting key=value (repeatable; values read as JSON when they parse), e.g. --set depth=off; "
+            "key.sub=value sets one entry of a dict setting (--set sfm.features=xfeat).")
+SET_METHOD_HELP = ("Setting method.key=value (repeatable; values as JSON when they parse), e.g. --set "
+                   "vh.resolution=192 --set hybrid.sfm.features=xfeat.")
 
 
 @app.command()
@@ -317,31 +333,29 @@ def _parse_rgb(text: str | None):
     return vals
 
 
-@app.command()
+@app.command(cls=_help_with_methods("poses"))
 @_friendly
 def poses(sequence: Path = typer.Argument(..., help="A sequence folder."),
-          method: str = typer.Option(..., help="gt | sfm | hand | hand-median | hand-fixed | hand-smooth | hybrid"),
+          method: str = typer.Option(..., help="Stage-1 method or <method>-<preset> (listed below)."),
+          preset: Optional[str] = typer.Option(None, help="A preset of the method (listed below)."),
           out: Optional[Path] = typer.Option(None, help="Poses file to write (default: "
                                              "estimates/<seq_id>/poses_<method>.json)."),
           masks: str = typer.Option("auto", help="Hand-object masks: auto | sequence | depth | background | gt."),
           hand: str = typer.Option("auto", help="Which hand holds the object: auto | right | left."),
           sleeve_color: Optional[str] = typer.Option(None, help="Sleeve colour R,G,B (default: estimated)."),
           force: bool = typer.Option(False, help="Recompute even if the poses file exists with the same settings."),
-          setting: list[str] = typer.Option([], "--set", help="Method setting key=value (repeatable, JSON "
-                                            "values), e.g. --set depth=off or --set 'ba_sources=[\"sfm\",\"hand\"]'; "
-                                            "sfm's feature backend: --set features=" + "|".join(_feature_backends())
-                                            + "."),
+          setting: list[str] = typer.Option([], "--set", help=SET_HELP),
           as_json: bool = typer.Option(False, "--json", help="Print one JSON object.")):
     """Stage 1: one rigid transform (cam_from_obj) per frame, written as a poses file."""
-    from showme.poses.base import get_method
+    from showme.poses.base import REGISTRY
     from showme.poses.run import estimate_poses
 
     conf = _parse_settings(setting)
-    m_default = get_method(method).default_conf
+    defaults = REGISTRY.resolve(method, preset)[0].defaults()
     for key, val in (("masks", masks), ("hand", hand), ("sleeve_rgb", _parse_rgb(sleeve_color))):
-        if key in m_default and val != m_default[key]:
+        if key in defaults and val != defaults[key]:
             conf[key] = val
-    pf, path = estimate_poses(sequence, method, out, conf, force=force)
+    pf, path = estimate_poses(sequence, method, out, conf, force=force, preset=preset)
     summary = {"sequence": pf.sequence, "method": pf.method, "poses_file": str(path), "frames": len(pf.poses),
                "estimated": pf.num_estimated, "metric_scale": pf.metric_scale, "seconds": pf.info.get("seconds")}
     if "features" in pf.info:
@@ -368,18 +382,20 @@ def _parse_settings(items: list[str]) -> dict:
     return conf
 
 
-@app.command()
+@app.command(cls=_help_with_methods("recon"))
 @_friendly
 def reconstruct(sequence: Path = typer.Argument(..., help="A sequence folder."),
                 poses: str = typer.Option(..., help="Poses file (from `showme poses`), or 'gt' for the "
                                           "sequence's GT poses."),
-                method: str = typer.Option("vh", help="vh | fdr | sdf"),
+                method: str = typer.Option("vh", help="Stage-2 method or <method>-<preset> (listed below)."),
+                preset: Optional[str] = typer.Option(None, help="A preset of the method (listed below)."),
                 out: Optional[Path] = typer.Option(None, help="Mesh to write, .ply/.obj/.glb (default: "
                                                    "estimates/<seq_id>/recon_<method>_<poses method>.ply)."),
                 masks: str = typer.Option("auto", help="Hand-object masks: auto | sequence | depth | background | gt."),
                 max_views: Optional[int] = typer.Option(None, help="Use at most this many posed frames, evenly spread."),
-                setting: list[str] = typer.Option([], "--set", help="Method setting key=value (repeatable), "
-                                                  "e.g. --set resolution=192 --set alpha=0."),
+                setting: list[str] = typer.Option([], "--set", help=SET_HELP.replace(
+                    "--set depth=off", "--set resolution=192").replace("--set sfm.features=xfeat",
+                                                                      "--set pose_pass.fine_samples=8")),
                 force: bool = typer.Option(False, help="Recompute even if the mesh exists with the same settings."),
                 as_json: bool = typer.Option(False, "--json", help="Print one JSON object.")):
     """Stage 2: the hand-object surface from posed frames and masks, in the frame of the poses."""
@@ -387,7 +403,7 @@ def reconstruct(sequence: Path = typer.Argument(..., help="A sequence folder."),
     from showme.recon.run import settings_path
 
     result, path = run_reconstruct(sequence, poses, method, out, _parse_settings(setting), masks=masks,
-                                   max_views=max_views, force=force)
+                                   max_views=max_views, force=force, preset=preset)
     record = json.loads(settings_path(path).read_text())
     summary = {"sequence": record["sequence"], "method": method, "mesh": str(path), "views": record["views"],
                "faces": record["faces"], "seconds": record["seconds"], "reused": result is None,
@@ -404,31 +420,36 @@ def _split(text: str) -> list[str]:
     return [x.strip() for x in text.split(",") if x.strip()]
 
 
-def _parse_method_settings(items: list[str]) -> dict[str, dict]:
-    """``method.key=value`` pairs -> ``{method: {key: value}}`` (values as in ``--set``)."""
+def _parse_method_settings(items: list[str], methods: list[str]) -> dict[str, dict]:
+    """``method.key=value`` pairs -> ``{method: {key: value}}`` (values as in ``--set``; ``key`` may be a
+    dotted path into a dict setting); ``method`` must be one of ``methods``, the ones the command runs."""
     out: dict[str, dict] = {}
     for k, v in _parse_settings(items).items():
         if "." not in k:
             raise ShowmeError(f"setting '{k}' does not name its method", None,
                               "write method.key=value, e.g. --set vh.resolution=192")
         method, key = k.split(".", 1)
+        if method not in methods:
+            raise ShowmeError(f"setting '{k}' is for method '{method}', which this command does not run", None,
+                              f"name one of: {', '.join(methods)}")
         out.setdefault(method, {})[key] = v
     return out
 
 
-@app.command()
+@app.command(cls=_help_with_methods("both"))
 @_friendly
 def bench(data_dir: Path = typer.Argument(..., help="A dataset root (or one sequence) in the SHOWMe layout."),
-          poses: str = typer.Option("gt,sfm,hand-fixed,hybrid", help="Stage-1 methods, comma-separated."),
-          recon: str = typer.Option("vh,fdr,sdf", help="Stage-2 methods, comma-separated ('' for none)."),
+          poses: str = typer.Option("gt,sfm,hand-fixed,hybrid", help="Stage-1 methods or <method>-<preset> names, "
+                                    "comma-separated (listed below)."),
+          recon: str = typer.Option("vh,fdr,sdf", help="Stage-2 methods or <method>-<preset> names, comma-separated "
+                                    "('' for none)."),
           out: Path = typer.Option(..., help="Run folder: results.sqlite, bench.json, cache/, logs/."),
           sequences: str = typer.Option("", help="Sequence ids to run, comma-separated (default: all)."),
           executor: str = typer.Option("local", help="local (process pool) | ray | inline (this process)."),
           workers: Optional[int] = typer.Option(None, help="Parallel cells (default: half the cores)."),
           address: Optional[str] = typer.Option(None, help="Ray cluster address (with --executor ray); "
                                                 "default: start a local one."),
-          setting: list[str] = typer.Option([], "--set", help="Method setting method.key=value (repeatable), "
-                                            "e.g. --set vh.resolution=192 --set hybrid.masks=background."),
+          setting: list[str] = typer.Option([], "--set", help=SET_METHOD_HELP),
           estimated_masks: str = typer.Option("auto", help="Masks for stage 2 from estimated poses: auto (the "
                                               "sequence's own, else the background model) | background | gt."),
           eval_samples: int = typer.Option(200_000, help="Surface samples of each reconstruction score."),
@@ -437,14 +458,11 @@ def bench(data_dir: Path = typer.Argument(..., help="A dataset root (or one sequ
     """Run the benchmark grid (sequences x pose methods x reconstruction methods), resumably."""
     from showme.bench.grid import BenchConfig
     from showme.bench.runner import run_bench
-    from showme.poses.base import method_names as pose_names
-
-    conf = _parse_method_settings(setting)
     pose_list, recon_list = _split(poses), _split(recon)
-    known_poses = set(pose_names())
+    conf = _parse_method_settings(setting, pose_list + recon_list)
     cfg = BenchConfig(str(data_dir), poses=pose_list, recon=recon_list, sequences=_split(sequences) or None,
-                      poses_conf={m: c for m, c in conf.items() if m in known_poses},
-                      recon_conf={m: c for m, c in conf.items() if m not in known_poses},
+                      poses_conf={m: c for m, c in conf.items() if m in pose_list},
+                      recon_conf={m: c for m, c in conf.items() if m in recon_list},
                       estimated_masks=estimated_masks, eval_samples=eval_samples)
     summary = run_bench(cfg, out, executor=executor, workers=workers, address=address, retry_failed=retry_failed)
     typer.echo(f"benchmark: {summary['cells']} cells ({summary['reused']} reused, {summary['ran']} run, "
@@ -482,7 +500,7 @@ def view(run_dir: Path = typer.Argument(..., help="A run folder of `showme bench
     serve(run_dir, sequence, port=port, host=host)
 
 
-@app.command("run")
+@app.command("run", cls=_help_with_methods("both"))
 @_friendly
 def run_cmd(input_path: Path = typer.Argument(..., metavar="INPUT", help="A video file (mp4/mov/avi/...), a folder "
                                             "of images, or a sequence folder in the SHOWMe layout."),
@@ -492,16 +510,17 @@ def run_cmd(input_path: Path = typer.Argument(..., metavar="INPUT", help="A vide
             cx: Optional[float] = typer.Option(None, help="Principal point x (default: the image centre)."),
             cy: Optional[float] = typer.Option(None, help="Principal point y (default: the image centre)."),
             intrinsics: Optional[Path] = typer.Option(None, help="intrinsics.json (SHOWMe layout format) instead."),
-            poses: str = typer.Option("hybrid", help="Stage-1 method."),
-            recon: str = typer.Option("sdf", help="Stage-2 method (vh is written first as a quick preview)."),
+            poses: str = typer.Option("hybrid", help="Stage-1 method or <method>-<preset> (a method with a "
+                                      "'video' preset runs with it unless another is named)."),
+            recon: str = typer.Option("sdf", help="Stage-2 method or <method>-<preset> (vh is written first as a "
+                                      "quick preview)."),
             preview: bool = typer.Option(True, help="Write the vh preview before the main method."),
             sleeve_color: Optional[str] = typer.Option(None, help="Sleeve colour R,G,B to remove (default: estimated)."),
             frames: int = typer.Option(1, help="Keep every N-th frame of the input."),
             max_size: int = typer.Option(640, help="Resize so that the longest side is at most this (0: keep)."),
             max_frames: int = typer.Option(300, help="At most this many frames, evenly spread (0: all)."),
-            setting: list[str] = typer.Option([], "--set", help="Stage-2 setting key=value (repeatable)."),
-            poses_setting: list[str] = typer.Option([], "--poses-set", help="Stage-1 setting key=value (repeatable, "
-                                                    "JSON values), e.g. --poses-set 'sfm={\"static_filter\": false}'.")):
+            setting: list[str] = typer.Option([], "--set", help=SET_METHOD_HELP.replace(
+                "vh.resolution=192", "sdf.rays=2048") + " Name the method as --poses / --recon do.")):
     """Your own video in, a textured mesh out: import, masks, poses, reconstruction, report.
 
     Exit codes: 0 done, 2 bad input, 3 no hand in the video, 4 nothing moves in the video.
@@ -520,9 +539,10 @@ def run_cmd(input_path: Path = typer.Argument(..., metavar="INPUT", help="A vide
         intr = [fx, fy if fy is not None else fx, cx, cy]
     elif any(v is not None for v in (fy, cx, cy)):
         raise ShowmeError("--fy/--cx/--cy need --fx", None, "give --fx (and optionally the others)")
+    conf = _parse_method_settings(setting, [poses, recon])
     cfg = RunConfig(poses=poses, recon=recon, preview=preview, intrinsics=intr, sleeve_rgb=_parse_rgb(sleeve_color),
-                    step=frames, max_size=max_size, max_frames=max_frames, recon_conf=_parse_settings(setting),
-                    poses_conf=_parse_settings(poses_setting))
+                    step=frames, max_size=max_size, max_frames=max_frames, recon_conf=conf.get(recon, {}),
+                    poses_conf=conf.get(poses, {}))
     run_pipeline(input_path, out, cfg)
 
 
@@ -581,6 +601,21 @@ def annotate_cmd(first: str = typer.Argument(..., metavar="[STEP] SEQUENCE_DIR",
     for step, summary in results.items():
         short = {k: v for k, v in summary.items() if k not in ("grid", "skipped", "empty")}
         typer.echo(f"{step}: " + ", ".join(f"{k}={v}" for k, v in short.items()))
+
+
+@app.command("methods")
+@_friendly
+def methods_cmd(name: Optional[str] = typer.Argument(None, help="One method (or <method>-<preset>); default: all."),
+                brief: bool = typer.Option(False, help="Names and presets only, without the settings."),
+                as_json: bool = typer.Option(False, "--json", help="Print one JSON object.")):
+    """List the stage-1 and stage-2 methods, their presets and their settings with defaults and help."""
+    from showme.methods import describe_methods, format_methods
+
+    listed = describe_methods(name)
+    if as_json:
+        _print_json({"methods": listed})
+    else:
+        typer.echo(format_methods(listed, settings=not brief))
 
 
 @app.command("render-masks")

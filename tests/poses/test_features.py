@@ -199,25 +199,28 @@ def test_mutual_nearest_and_mask_selection():
 def test_unknown_backend_and_setting_are_clear_errors(hand_seq, tmp_path):
     from showme.poses.run import estimate_poses
 
-    with pytest.raises(ShowmeError, match="unknown feature backend"):
+    with pytest.raises(ShowmeError, match="sfm: setting 'features' must be one of auto, sift, xfeat"):
         estimate_poses(hand_seq, "sfm", tmp_path / "p.json", {"features": "orb"})
+    with pytest.raises(ShowmeError, match="unknown feature backend"):
+        get_backend("orb")
     with pytest.raises(ShowmeError, match="unknown setting"):
         build(get_backend("xfeat"), {"top_k": 10})
     # through sfm: refused before any frame is prepared (no work folder written)
     with pytest.raises(ShowmeError, match="unknown setting"):
         estimate_poses(hand_seq, "sfm", tmp_path / "q" / "p.json", {"features": "xfeat", "matcher": {"k": 1}})
-    with pytest.raises(ShowmeError, match="verify_min_inlier_ratio must be within 0-1"):
+    with pytest.raises(ShowmeError, match="setting 'verify_min_inlier_ratio' must be within 0-1, not 5"):
         estimate_poses(hand_seq, "sfm", tmp_path / "q" / "p.json", {"features": "xfeat", "verify_min_inlier_ratio": 5})
     assert not (tmp_path / "q").exists()
 
 
-def test_static_multi_camera_scene_uses_no_masks(tmp_path, full_seq):
+def test_static_multi_camera_scene_uses_no_masks_and_the_rig_backend(tmp_path, full_seq):
     """A sequence with per-frame intrinsics and neither masks nor depth is a static multi-camera scene:
-    ``sfm`` uses every pixel by itself."""
-    from showme.poses.sfm import sfm_mask_source
+    ``sfm`` uses every pixel by itself, and ``features: auto`` the wide-baseline backend."""
+    from showme.poses.sfm import RIG_FEATURES, VIDEO_FEATURES, sfm_features, sfm_mask_source
 
     seq = open_sequence(full_seq)
     assert sfm_mask_source(seq, "auto") == "auto"  # masks and depth: resolved by the mask source
+    assert sfm_features(seq, "auto") == VIDEO_FEATURES and sfm_features(seq, "xfeat") == "xfeat"
     from showme.data.intrinsics import write_intrinsics
 
     ring = tmp_path / "ring"
@@ -226,6 +229,7 @@ def test_static_multi_camera_scene_uses_no_masks(tmp_path, full_seq):
     rseq = open_sequence(ring)
     assert rseq.has_per_frame_intrinsics and not rseq.has_masks and not rseq.has_depth
     assert sfm_mask_source(rseq, "auto") == "none" and sfm_mask_source(rseq, "sequence") == "sequence"
+    assert sfm_features(rseq, "auto") == RIG_FEATURES and sfm_features(rseq, "sift") == "sift"
 
 
 def test_dark_low_contrast_sequence_registers_with_defaults(hand_seq, tmp_path):
@@ -252,7 +256,7 @@ def test_dark_low_contrast_sequence_registers_with_defaults(hand_seq, tmp_path):
     pf, _ = estimate_poses(seq, "sfm", tmp_path / "out" / "p.json", {"num_threads": 2})
     res = evaluate_rigid(pf.poses, seq.gt_poses(), metric_scale=False)
     print(pf.info["features"], pf.num_estimated, res["rot_err_deg"], res["rel_pose_quality"])
-    assert pf.info["features"] == pf.settings["features"]
+    assert pf.settings["features"] == "auto" and pf.info["features"] == "sift"  # auto on a video: SIFT
     assert pf.num_estimated >= 0.8 * len(seq) and res["rel_pose_quality"]["5cm_10deg"] > 60.0, res
 
 

@@ -94,7 +94,7 @@ def test_hybrid_depth_on_without_depth_is_a_clear_error(hand_seq, tmp_path):
     shutil.copytree(hand_seq, seq_dir, ignore=shutil.ignore_patterns("depth"))
     with pytest.raises(ShowmeError, match="no depth"):
         estimate_poses(seq_dir, "hybrid", tmp_path / "p.json", {"depth": "on"})
-    with pytest.raises(ShowmeError, match="unknown depth setting"):
+    with pytest.raises(ShowmeError, match="hybrid: setting 'depth' must be one of auto, on, off, not 'maybe'"):
         estimate_poses(seq_dir, "hybrid", tmp_path / "p.json", {"depth": "maybe"})
 
 
@@ -105,12 +105,11 @@ ROBOVISION = Path(__file__).resolve().parents[3] / "shared" / "data" / "robovisi
 @pytest.mark.slow
 def test_global_mapper_registers_a_real_ring_of_cameras(tmp_path):
     from showme.importers.robovision import import_robovision
-    from showme.poses.sfm import REAL_DARK_CONF
 
     scene = tmp_path / "data"
     import_robovision(ROBOVISION, scene)
     seq = open_sequence(scene / ROBOVISION.name)
-    pf, _ = estimate_poses(seq, "sfm", tmp_path / "p.json", {**REAL_DARK_CONF, "mapper": "global", "num_threads": 1})
+    pf, _ = estimate_poses(seq, "sfm-real-dark", tmp_path / "p.json", {"mapper": "global", "num_threads": 1})
     assert pf.num_estimated == 12 and "global mapper" in pf.info["pairing"]
     res = evaluate_rigid(pf.poses, seq.gt_poses(), metric_scale=False)  # the calibration is the truth
     # runs differ (0.2-4.6 degrees measured on this scene); a wrong solution is tens of degrees off
@@ -120,5 +119,5 @@ def test_global_mapper_registers_a_real_ring_of_cameras(tmp_path):
 def test_unknown_mapper_is_a_clear_error(hand_seq, tmp_path):
     from showme.errors import ShowmeError
 
-    with pytest.raises(ShowmeError, match="unknown mapper"):
+    with pytest.raises(ShowmeError, match="sfm: setting 'mapper' must be one of incremental, global, both"):
         estimate_poses(hand_seq, "sfm", tmp_path / "p.json", {"mapper": "magic"})

@@ -39,12 +39,11 @@ def test_eikonal_at_points_looks_where_the_points_are():
     assert 0.5 < mixed < 3.5
 
 
-def test_a_bad_regulariser_place_is_a_clear_error(box_views):
+def test_a_bad_regulariser_place_is_a_clear_error_when_the_method_is_made():
     import pytest
 
     from showme.errors import ShowmeError
     from showme.recon.base import get_method
 
-    m = get_method("sdf", {"stages": [[16, 2, 0.0]], "rays": 64, "refine_poses": False, "reg_points": "everywhere"})
-    with pytest.raises(ShowmeError, match="reg_points must be random or rays"):
-        m.reconstruct(box_views, None)
+    with pytest.raises(ShowmeError, match="sdf: setting 'reg_points' must be one of random, rays, not 'everywhere'"):
+        get_method("sdf", {"stages": [[16, 2, 0.0]], "rays": 64, "refine_poses": False, "reg_points": "everywhere"})

@@ -21,7 +21,7 @@ def test_a_stage_override_applies_to_that_stage_only(sphere_views):
     moved.reconstruct(sphere_views, None)
     assert np.array_equal(frozen.grid.sdf_volume(), start.grid.sdf_volume())
     assert np.abs(moved.grid.sdf_volume() - start.grid.sdf_volume()).max() > 1e-4
-    assert frozen.conf["lr_sdf"] == moved.conf["lr_sdf"] > 0
+    assert frozen.conf.lr_sdf == moved.conf.lr_sdf > 0
 
 
 def test_each_stage_decays_its_step_by_its_own_lr_decay(sphere_views, monkeypatch):
@@ -94,4 +94,24 @@ def test_sdf_poses_do_not_move_after_the_pose_pass(box_views, monkeypatch):
     assert moved > 1e-5
     for i, v in enumerate(box_views.views):
         np.testing.assert_array_equal(res.refined_poses[v.fid], snapshots[0][i])
-    assert abs(sharpness[0] - m.conf["init_sharpness"]) < 1e-4  # 0.5 per voxel, not the pass's 2
+    assert abs(sharpness[0] - m.conf.init_sharpness) < 1e-4  # 0.5 per voxel, not the pass's 2
+
+
+def test_a_stage_runs_with_its_own_settings_object_and_the_methods_stay(sphere_views):
+    m = get_method("fdr", {"stages": [[24, 3, 0.0, {"lr_decay": 0.5}], [24, 3, 0.0]], "rays": 64,
+                             "coarse_samples": 16})
+    before = m.conf
+    seen = []
+    real = type(m).begin_stage
+
+    def spy(self, changed):
+        seen.append((self.stage.lr_decay, changed))
+        real(self, changed)
+
+    type(m).begin_stage = spy
+    try:
+        m.reconstruct(sphere_views, None)
+    finally:
+        type(m).begin_stage = real
+    assert m.conf is before and m.conf.lr_decay == 1.0
+    assert seen == [(1.0, True)]  # the second stage: the method's own settings, changed from the first's

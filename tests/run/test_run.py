@@ -161,12 +161,22 @@ def test_mostly_static_video(video, tmp_path):
 
 
 def test_run_sfm_settings_reach_sfm_and_the_hybrids_unless_the_user_set_them():
-    from showme.run.pipeline import RUN_SFM, _sfm_settings
+    from showme.poses.base import get_method
+    from showme.poses.sfm import VIDEO_SFM
+    from showme.run.pipeline import _sfm_settings, video_method
+    from showme.poses.base import REGISTRY
 
-    assert _sfm_settings("sfm", {}, True) == {**RUN_SFM, "static_filter": True}
+    # the run's methods take their video preset unless the user named a preset
+    assert video_method("hybrid", REGISTRY) == "hybrid-video" and video_method("sfm", REGISTRY) == "sfm-video"
+    assert video_method("hybrid-rgb", REGISTRY) == "hybrid-rgb" and video_method("hand-fixed", REGISTRY) == "hand-fixed"
+    assert _sfm_settings("sfm", {}, True) == {"static_filter": True}
     assert _sfm_settings("sfm", {"static_filter": False}, True)["static_filter"] is False
-    hybrid = _sfm_settings("hybrid", {"sfm": {"abs_pose_min_num_inliers": 40}}, True)
-    assert hybrid["sfm"] == {**RUN_SFM, "static_filter": True, "abs_pose_min_num_inliers": 40}
+    conf = _sfm_settings("hybrid-video", {"sfm.abs_pose_min_num_inliers": 40}, True)
+    hybrid = get_method("hybrid-video", conf).conf
+    assert hybrid.sfm == {**VIDEO_SFM, "static_filter": True, "abs_pose_min_num_inliers": 40}
     # the sequence's own masks: no static-pixel filter; a method without SfM is left alone
-    assert _sfm_settings("hybrid", {}, False)["sfm"]["static_filter"] is False
+    assert get_method("hybrid", _sfm_settings("hybrid", {}, False)).conf.sfm["static_filter"] is False
+    assert _sfm_settings("hybrid", {"sfm": {"static_filter": True}}, False) == {"sfm": {"static_filter": True}}
     assert _sfm_settings("hand-fixed", {"x": 1}, True) == {"x": 1}
+
+

@@ -139,12 +139,12 @@ def plan_cells(config: BenchConfig, sequences: list[tuple[str, str, str]]) -> li
     recon_cells: list[Cell] = []
     for seq_id, seq_dir, fp in sequences:
         for pm in config.poses:
-            pconf = pose_method(pm, config.poses_conf.get(pm)).conf
+            pconf = pose_method(pm, config.poses_conf.get(pm)).conf.to_dict()
             ps = {"sequence": seq_id, "fingerprint": fp, "method": pm, "conf": pconf, "max_pairs": config.max_pairs}
             pcell = Cell("poses", seq_id, seq_dir, pm, None, ps, settings_hash(ps))
             cells.append(pcell)
             for rm in config.recon:
-                rconf = recon_method(rm, config.recon_conf.get(rm)).conf
+                rconf = recon_method(rm, config.recon_conf.get(rm)).conf.to_dict()
                 rs = {"poses_hash": pcell.settings_hash, "method": rm, "conf": rconf,
                       "masks": config.gt_masks if pm == "gt" else config.estimated_masks,
                       "align": "none" if pm == "gt" else config.estimated_align,

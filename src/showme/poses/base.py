@@ -2,9 +2,9 @@
 
 A method turns a sequence into a :class:`~showme.data.poses_file.PosesFile`
 (``cam_from_obj`` per frame, ``None`` where it has no estimate). Each lives in
-its own module and registers itself with :func:`register`; its
-``default_conf`` is a dict of settings that the caller may override and that
-is saved in the poses file.
+its own module and registers itself with :func:`register`; its ``Settings``
+(a frozen dataclass, :mod:`showme.settings`) holds every setting with its
+default, and is saved in the poses file; ``presets`` are its named variants.
 """
 
 from __future__ import annotations
@@ -15,10 +15,9 @@ from showme.registry import Configurable, Registry
 
 
 class PoseMethod(Configurable):
-    """Base class: subclasses set ``name``, ``default_conf``, ``metric_scale`` and implement :meth:`estimate`."""
+    """Base class: subclasses set ``name``, ``Settings``, ``presets``, ``metric_scale`` and implement :meth:`estimate`."""
 
     name: str = ""
-    default_conf: dict = {}
     metric_scale: bool = True
 
     def estimate(self, seq: Sequence, work_dir) -> PosesFile:  # pragma: no cover - abstract
@@ -35,5 +34,6 @@ register = REGISTRY.register
 method_names = REGISTRY.names
 
 
-def get_method(name: str, conf: dict | None = None) -> PoseMethod:
-    return REGISTRY.get(name, conf)
+def get_method(name: str, conf: dict | None = None, preset: str | None = None) -> PoseMethod:
+    """The method ``name`` (or ``<method>-<preset>``) with ``preset``'s and then ``conf``'s overrides."""
+    return REGISTRY.get(name, conf, preset)

@@ -11,7 +11,7 @@ from showme.poses.base import PoseMethod, register
 @register
 class GroundTruth(PoseMethod):
     name = "gt"
-    default_conf: dict = {}
+    summary = "the sequence's ground-truth poses (oracle runs)"
     metric_scale = True
 
     def estimate(self, seq: Sequence, work_dir=None) -> PosesFile:

@@ -21,7 +21,9 @@ keypoints), run on a crop around the hand-object mask, cached per sequence and s
 from __future__ import annotations
 
 import json
+from dataclasses import dataclass, fields
 from pathlib import Path
+from typing import ClassVar, Literal
 
 import numpy as np
 
@@ -35,29 +37,57 @@ from showme.hashing import settings_digest
 from showme.log import logger, progress
 from showme.poses.base import PoseMethod, register
 from showme.poses.detector import HandDetector, mask_roi
-from showme.poses.masks import MaskSource
+from showme.poses.masks import MaskName, MaskSource
 from showme.poses.smoothing import smooth_poses
+from showme.settings import Settings, setting
 
-DETECTION_CONF = {"masks": "auto", "hand": "auto", "video": True, "crop_size": 256, "sleeve_rgb": None}
+@dataclass(frozen=True)
+class DetectionSettings(Settings):
+    """What the keypoint detector runs on (shared by every hand method and the hybrid's hand cues)."""
+
+    owner: ClassVar[str] = "hand"
+    masks: MaskName = setting("auto", "hand-object masks that place the detector's crop")
+    hand: Literal["auto", "right", "left"] = setting("auto", "which hand holds the object")
+    video: bool = setting(True, "MediaPipe's video mode (tracks the hand from frame to frame)")
+    crop_size: int = setting(256, "side of the square crop around the mask, pixels")
+    sleeve_rgb: list[float] | None = setting(None, "sleeve colour R,G,B 0-255 removed from estimated masks "
+                                                   "(null: estimated)")
+
+    def detection(self) -> dict:
+        """The detector's settings alone (the key of its cache)."""
+        return {f.name: getattr(self, f.name) for f in fields(DetectionSettings)}
 
 
-def detect_sequence(seq: Sequence, conf: dict, work_dir: Path | None = None) -> dict[str, dict | None]:
+@dataclass(frozen=True)
+class MedianSettings(DetectionSettings):
+    window: int = setting(5, "frames of the sliding median over the keypoints")
+
+
+@dataclass(frozen=True)
+class SmoothSettings(DetectionSettings):
+    sigma_frames: float = setting(2.0, "Gaussian width of the SE(3) smoother, frames")
+    window: int = setting(9, "frames of the sliding median that finds outliers")
+    outlier_deg: float = setting(20.0, "rotation away from the sliding median that makes a frame an outlier, degrees")
+    outlier_m: float = setting(0.05, "translation away from it that makes a frame an outlier, metres")
+
+
+def detect_sequence(seq: Sequence, conf: DetectionSettings, work_dir: Path | None = None) -> dict[str, dict | None]:
     """Per frame: ``{"px": 21x2, "world": 21x3, "score": float}`` or ``None``; cached in ``work_dir``."""
-    key = {k: conf[k] for k in DETECTION_CONF}
+    key = conf.detection()
     digest = settings_digest({"seq": seq.seq_id, "frames": seq.frame_ids, **key}, 12)
     cache = None if work_dir is None else Path(work_dir) / f"detections_{digest}.json"
     if cache is not None and cache.is_file():
         data = json.loads(cache.read_text())
         return {f: (None if d is None else {"px": np.asarray(d["px"]), "world": np.asarray(d["world"]),
                                              "score": d["score"]}) for f, d in data.items()}
-    masks = MaskSource(seq, conf["masks"], conf["sleeve_rgb"])
+    masks = MaskSource(seq, conf.masks, conf.sleeve_rgb)
     out: dict[str, dict | None] = {}
-    hand = None if conf["hand"] == "auto" else conf["hand"]
-    with HandDetector(video=conf["video"], hand=hand) as det:
+    hand = None if conf.hand == "auto" else conf.hand
+    with HandDetector(video=conf.video, hand=hand) as det:
         for fid in progress(seq.frame_ids, f"detecting hand keypoints in {seq.seq_id}"):
             m = masks(fid)
             roi = mask_roi(m) if m is not None else None
-            d = det.detect(seq.rgb(fid), roi=roi, crop_size=conf["crop_size"])
+            d = det.detect(seq.rgb(fid), roi=roi, crop_size=conf.crop_size)
             out[fid] = None if d is None else {"px": d.keypoints_px, "world": d.keypoints_world, "score": d.score}
     if cache is not None:
         cache.parent.mkdir(parents=True, exist_ok=True)
@@ -153,7 +183,7 @@ def fixed_shape_track(dets: dict, frames: list[str], K_of, shape: np.ndarray) ->
 
 class _HandBase(PoseMethod):
     metric_scale = True
-    default_conf = dict(DETECTION_CONF)
+    Settings = DetectionSettings
 
     def detections(self, seq: Sequence, work_dir) -> dict:
         return detect_sequence(seq, self.conf, work_dir)
@@ -164,20 +194,21 @@ class _HandBase(PoseMethod):
         cam = camera_keypoints(dets, seq.frame_ids, lambda f: seq.intrinsics(f).K)
         return JointsFile(seq.seq_id, "mediapipe", cam,
                           {f: (None if d is None else d["px"]) for f, d in dets.items()},
-                          settings={k: self.conf[k] for k in DETECTION_CONF})
+                          settings=self.conf.detection())
 
     def _finish(self, seq: Sequence, poses: dict, dets: dict, extra: dict | None = None) -> PosesFile:
         n_det = sum(d is not None for d in dets.values())
         logger.info("%s [%s]: hand found in %d/%d frames, %d poses", seq.seq_id, self.name, n_det, len(dets),
                     sum(T is not None for T in poses.values()))
         return PosesFile(seq.seq_id, self.name, {f: poses.get(f) for f in seq.frame_ids}, True,
-                         settings={"method": self.name, **{k: v for k, v in self.conf.items()}},
+                         settings={"method": self.name, **self.conf.to_dict()},
                          info={"frames_with_hand": n_det, **(extra or {})})
 
 
 @register
 class Hand(_HandBase):
     name = "hand"
+    summary = "hand keypoints per frame: PnP, then Procrustes onto a reference frame"
 
     def estimate(self, seq: Sequence, work_dir=None) -> PosesFile:
         dets = self.detections(seq, work_dir)
@@ -188,10 +219,11 @@ class Hand(_HandBase):
 @register
 class HandMedian(_HandBase):
     name = "hand-median"
-    default_conf = {**DETECTION_CONF, "window": 5}
+    summary = "hand, after a sliding median over the keypoints"
+    Settings = MedianSettings
 
     def estimate(self, seq: Sequence, work_dir=None) -> PosesFile:
-        dets = median_filter_keypoints(self.detections(seq, work_dir), seq.frame_ids, self.conf["window"])
+        dets = median_filter_keypoints(self.detections(seq, work_dir), seq.frame_ids, self.conf.window)
         cam = camera_keypoints(dets, seq.frame_ids, lambda f: seq.intrinsics(f).K)
         return self._finish(seq, procrustes_track(cam, seq.frame_ids), dets)
 
@@ -199,6 +231,7 @@ class HandMedian(_HandBase):
 @register
 class HandFixed(_HandBase):
     name = "hand-fixed"
+    summary = "one hand shape for the whole sequence, PnP per frame"
 
     def estimate(self, seq: Sequence, work_dir=None) -> PosesFile:
         dets = self.detections(seq, work_dir)
@@ -210,7 +243,8 @@ class HandFixed(_HandBase):
 @register
 class HandSmooth(_HandBase):
     name = "hand-smooth"
-    default_conf = {**DETECTION_CONF, "sigma_frames": 2.0, "window": 9, "outlier_deg": 20.0, "outlier_m": 0.05}
+    summary = "hand-fixed, then a robust SE(3) smoother"
+    Settings = SmoothSettings
 
     def estimate(self, seq: Sequence, work_dir=None) -> PosesFile:
         dets = self.detections(seq, work_dir)
@@ -218,8 +252,8 @@ class HandSmooth(_HandBase):
         if shape is None:
             return self._finish(seq, {}, dets)
         raw = fixed_shape_track(dets, seq.frame_ids, lambda f: seq.intrinsics(f).K, shape)
-        smoothed, n_out = smooth_poses(raw, seq.frame_ids, sigma=self.conf["sigma_frames"],
-                                       window=self.conf["window"], outlier_deg=self.conf["outlier_deg"],
-                                       outlier_m=self.conf["outlier_m"])
+        smoothed, n_out = smooth_poses(raw, seq.frame_ids, sigma=self.conf.sigma_frames,
+                                       window=self.conf.window, outlier_deg=self.conf.outlier_deg,
+                                       outlier_m=self.conf.outlier_m)
         return self._finish(seq, smoothed, dets, {"outliers_rejected": n_out,
                                                   "hand_shape": shape.tolist()})

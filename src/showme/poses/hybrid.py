@@ -45,12 +45,14 @@ is ``odometry`` with depth and none (no refinement) without, as measured on ``--
 (``benchmarks/bench_poses.py``): with the odometry, adding SfM's and the hand's observations
 lowered the accuracy; without it, the adjustment of SfM + hand lowered the relative pose quality of
 the RGB-only route (it pulled a well-registered large box from 100% to 32% @(5cm & 10°)), so step 5
-of the RGB-only route is there to be asked for (``--set ba_sources=sfm,hand``), not a default.
+of the RGB-only route is there to be asked for (``--set 'ba_sources=["sfm","hand"]'``), not a default.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
+from typing import ClassVar, Literal
 
 import numpy as np
 
@@ -64,10 +66,11 @@ from showme.log import logger
 from showme.errors import ShowmeError
 from showme.poses.base import PoseMethod, register
 from showme.poses.depth_odometry import OdometryConfig, depth_odometry, load_odometry, save_odometry
-from showme.poses.masks import MaskSource
+from showme.poses.masks import MaskName, MaskSource
 from showme.poses.joint_ba import JointBAConfig, Observations, joint_bundle_adjust
-from showme.poses.sfm import load_tracks
+from showme.poses.sfm import VIDEO_SFM, SfmSettings, load_tracks
 from showme.poses.smoothing import smooth_poses
+from showme.settings import Settings, setting
 
 
 def robust_model_alignment(model: dict, hand: dict, object_centre=None, outlier_factor: float = 3.0,
@@ -161,29 +164,74 @@ def triangulate_keypoints(poses: np.ndarray, uv: np.ndarray, K: np.ndarray, min_
     return np.stack(out)
 
 
+@dataclass(frozen=True)
+class HybridSettings(Settings):
+    owner: ClassVar[str] = "hybrid"
+    masks: MaskName = setting("auto", "hand-object masks of every cue")
+    sleeve_rgb: list[float] | None = setting(None, "sleeve colour R,G,B 0-255 removed from estimated masks "
+                                                   "(null: estimated)")
+    hand: Literal["auto", "right", "left"] = setting("auto", "which hand holds the object")
+    sfm: dict = setting({}, "settings of the sfm run (e.g. --set sfm.features=xfeat)")
+    outlier_factor: float = setting(3.0, "frames whose SfM-to-hand offset is this many times the median away are "
+                                         "left out of a model's placement")
+    min_shared: int = setting(4, "frames an SfM model must share with the reference to be placed")
+    max_model_rot_deg: float = setting(25.0, "a further SfM model whose rotations disagree by more is dropped, degrees")
+    sigma_frames: float = setting(1.0, "Gaussian width of the final smoothing, frames")
+    scale_from: Literal["auto", "hand"] = setting("auto", "SfM's scale from the sensor depth when there is one "
+                                                          "(auto), or from the hand")
+    depth: Literal["auto", "on", "off"] = setting("auto", "the RGB-D odometry backbone (auto: when there is depth)")
+    odometry: dict = setting({}, "settings of the RGB-D odometry (OdometryConfig)")
+    joint_ba: bool = setting(True, "the joint refinement (a pose graph, or a bundle adjustment)")
+    ba: dict = setting({}, "settings of the joint refinement (JointBAConfig)")
+    ba_sources: Literal["auto"] | list[Literal["sfm", "hand", "odometry"]] = setting(
+        "auto", "observations of the refinement (auto: odometry with depth, none without)")
+    rgb_cues: Literal["auto", "always"] = setting("auto", "run SfM and the hand also when the odometry needs "
+                                                          "no filling (always)")
+
+    def check(self) -> None:
+        from dataclasses import fields as dc_fields
+
+        sfm_keys = {f.name for f in dc_fields(SfmSettings)}
+        unknown = sorted(set(self.sfm) - sfm_keys)
+        if unknown:
+            self.fail("sfm", f"a dict of sfm settings ({', '.join(unknown)} is not one)",
+                      "see `showme methods sfm`")
+        SfmSettings.from_dict(self.sfm)
+        for key, cfg in (("odometry", OdometryConfig), ("ba", JointBAConfig)):
+            known = {f.name for f in dc_fields(cfg)}
+            unknown = sorted(set(getattr(self, key)) - known)
+            if unknown:
+                self.fail(key, f"a dict of {cfg.__name__} settings ({', '.join(unknown)} is not one)",
+                          f"use some of {', '.join(sorted(known))}")
+
+
 @register
 class Hybrid(PoseMethod):
     name = "hybrid"
+    summary = "one metric trajectory from every cue: RGB-D odometry, SfM models and the hand, then a joint refinement"
     metric_scale = True
-    default_conf = {"masks": "auto", "sleeve_rgb": None, "hand": "auto", "sfm": {}, "outlier_factor": 3.0,
-                    "min_shared": 4, "max_model_rot_deg": 25.0, "sigma_frames": 1.0, "scale_from": "auto",
-                    "depth": "auto", "odometry": {}, "joint_ba": True, "ba": {},
-                    "ba_sources": "auto", "rgb_cues": "auto"}
+    Settings = HybridSettings
+    presets = {
+        "rgb": {"depth": "off"},  # the RGB-only route (SfM + hand), as in the paper
+        "noba": {"joint_ba": False},  # the odometry backbone without the pose graph
+        "depthmasks": {"masks": "depth"},  # masks from the depth segmentation (the real release ships none)
+        # the choices behind the defaults
+        "photometric": {"odometry": {"photometric": True}},  # grey levels in the odometry
+        "fullba": {"ba_sources": ["sfm", "hand", "odometry"]},  # SfM and the hand in the pose graph too
+        "rgb-ba": {"depth": "off", "ba_sources": ["sfm", "hand"]},  # the RGB-only route, adjusted
+        "video": {"sfm": VIDEO_SFM},  # what `showme run` uses: sfm's thresholds for an imported video
+    }
 
     def estimate(self, seq: Sequence, work_dir=None) -> PosesFile:
         c = self.conf
-        common = {"masks": c["masks"], "sleeve_rgb": c["sleeve_rgb"]}
-        hand_conf = {**common, "hand": c["hand"]}
+        common = {"masks": c.masks, "sleeve_rgb": c.sleeve_rgb}
+        hand_conf = {**common, "hand": c.hand}
         from showme.poses.run import estimate_poses
 
         def cached(method, conf):
             return estimate_poses(seq, method, None if work_dir is None else work_dir / f"poses_{method}.json", conf)
 
-        if c["rgb_cues"] not in ("auto", "always"):
-            raise ShowmeError(f"hybrid: unknown rgb_cues setting '{c['rgb_cues']}'", None, "use auto or always")
-        if c["depth"] not in ("auto", "on", "off"):
-            raise ShowmeError(f"hybrid: unknown depth setting '{c['depth']}'", None, "use auto, on or off")
-        use_depth = c["depth"] == "on" or (c["depth"] == "auto" and seq.has_depth)
+        use_depth = c.depth == "on" or (c.depth == "auto" and seq.has_depth)
         if use_depth and not seq.has_depth:
             raise ShowmeError("hybrid: depth=on but the sequence has no depth", seq.path,
                               "give the depth (--depth-root) or use --set depth=off")
@@ -194,17 +242,17 @@ class Hybrid(PoseMethod):
                 logger.warning("%s [hybrid]: the RGB-D odometry registered %d frame(s); going on without it",
                                seq.seq_id, odo.info["registered"])
                 odo = None
-        sources = c["ba_sources"]
+        sources = c.ba_sources
         if sources == "auto":  # measured: without the odometry the adjustment of SfM + hand lowered the
             sources = ["odometry"] if odo is not None else []  # quality; with it, SfM and hand pulled it off
-        sources = list(sources) if c["joint_ba"] else []
+        sources = list(sources) if c.joint_ba else []
         frames = seq.frame_ids
         # SfM and the hand fill the odometry's gaps: with none to fill and neither in the adjustment,
         # they are not run (minutes per sequence) unless rgb_cues=always
-        rgb_cues = (c["rgb_cues"] == "always" or odo is None or any(odo.track.get(f) is None for f in frames)
+        rgb_cues = (c.rgb_cues == "always" or odo is None or any(odo.track.get(f) is None for f in frames)
                     or bool({"sfm", "hand"} & set(sources)))
         if rgb_cues:
-            sfm, sfm_path = cached("sfm", {**common, **c["sfm"]})
+            sfm, sfm_path = cached("sfm", {**common, **c.sfm})
             hand = cached("hand-smooth", hand_conf)[0].poses
             # the models are placed with the frames where the hand was really seen (not gap-filled ones)
             seen_pf = cached("hand-fixed", hand_conf)[0]
@@ -220,7 +268,7 @@ class Hybrid(PoseMethod):
         models += [{f: np.asarray(T) for f, T in m.items()} for m in sfm_info.get("other_models", [])]
         centres = list(sfm_info.get("object_centres") or []) + [None] * len(models)
         depth_scales = list(sfm_info.get("depth_scales") or []) + [None] * len(models)
-        if c["scale_from"] == "hand":
+        if c.scale_from == "hand":
             depth_scales = [None] * len(depth_scales)
         placed, used, sims, metric = self._place_models(models, reference, centres, depth_scales,
                                                         backbone_free=odo is None)
@@ -236,7 +284,7 @@ class Hybrid(PoseMethod):
             out = {f: placed.get(f) for f in frames}
             n_sfm = len(placed)
             n_gap = self._fill_gaps(out, hand, frames)
-        smoothed, n_out = smooth_poses(out, frames, sigma=c["sigma_frames"], window=5, outlier_deg=30.0,
+        smoothed, n_out = smooth_poses(out, frames, sigma=c.sigma_frames, window=5, outlier_deg=30.0,
                                        outlier_m=0.1)
         logger.info("%s [hybrid]: %s, %d SfM model(s) placed (%d frames from SfM), %d frames from the hand, "
                     "%d outliers", seq.seq_id, "RGB-D odometry backbone" if odo is not None else "SfM backbone",
@@ -254,14 +302,14 @@ class Hybrid(PoseMethod):
             shape = None if odo is not None or seen_pf is None else seen_pf.info.get("hand_shape")
             smoothed, info["joint_ba"] = self._joint_ba(seq, smoothed, sims, tracks, shape, odo, hand_conf, work_dir,
                                                         set(sources))
-        return PosesFile(seq.seq_id, self.name, smoothed, metric, settings={"method": self.name, **c}, info=info)
+        return PosesFile(seq.seq_id, self.name, smoothed, metric, settings={"method": self.name, **c.to_dict()}, info=info)
 
     def _odometry(self, seq: Sequence, work_dir):
         """The RGB-D odometry, cached in ``work_dir`` (``odometry_<hash>.npz``, keyed by the sequence's
         frames and the mask and odometry settings)."""
         c = self.conf
-        cfg = OdometryConfig(**c["odometry"])
-        key = {"seq": seq.seq_id, "frames": seq.frame_ids, "masks": c["masks"], "sleeve": c["sleeve_rgb"],
+        cfg = OdometryConfig(**c.odometry)
+        key = {"seq": seq.seq_id, "frames": seq.frame_ids, "masks": c.masks, "sleeve": c.sleeve_rgb,
                "odometry": cfg.to_dict()}
         digest = settings_digest(key, 12)
         cache = None if work_dir is None else Path(work_dir) / f"odometry_{digest}.npz"
@@ -270,7 +318,7 @@ class Hybrid(PoseMethod):
                 return load_odometry(cache)
             except (OSError, ValueError, KeyError) as e:
                 logger.warning("%s: unreadable odometry cache %s (%s); computing it again", seq.seq_id, cache, e)
-        odo = depth_odometry(seq, MaskSource(seq, c["masks"], c["sleeve_rgb"]), cfg)
+        odo = depth_odometry(seq, MaskSource(seq, c.masks, c.sleeve_rgb), cfg)
         if cache is not None:
             cache.parent.mkdir(parents=True, exist_ok=True)
             save_odometry(cache, odo)
@@ -283,7 +331,7 @@ class Hybrid(PoseMethod):
         for k, m in enumerate(models):
             if not m:
                 continue
-            S, frames = robust_model_alignment(m, reference, centres[k], c["outlier_factor"], c["min_shared"],
+            S, frames = robust_model_alignment(m, reference, centres[k], c.outlier_factor, c.min_shared,
                                                depth_scales[k])
             if S is None:
                 if k == 0 and backbone_free:  # the largest model is the backbone even when the hand cannot place it
@@ -293,7 +341,7 @@ class Hybrid(PoseMethod):
             aligned = apply_alignment_to_poses(m, S)
             rot = [np.rad2deg(geodesic_distance(aligned[f][:3, :3], reference[f][:3, :3])) for f in frames]
             disagreement = float(np.median(rot)) if rot else None
-            if k > 0 and (disagreement is None or disagreement > c["max_model_rot_deg"]):
+            if k > 0 and (disagreement is None or disagreement > c.max_model_rot_deg):
                 continue
             used.append({"model": k, "frames": len(m), "shared": len(frames),
                          "scale": float(np.cbrt(np.linalg.det(S[:3, :3]))),
@@ -341,11 +389,11 @@ class Hybrid(PoseMethod):
                   hand_conf: dict, work_dir, sources: set) -> tuple[dict, dict]:
         """:func:`joint_bundle_adjust` over every frame: the placed models' points, the hand keypoints
         and, with depth, the odometry's links and loop closures."""
-        from showme.poses.hand import DETECTION_CONF, detect_sequence
+        from showme.poses.hand import DetectionSettings, detect_sequence
 
         frames = seq.frame_ids
         index = {f: i for i, f in enumerate(frames)}
-        conf = JointBAConfig(**self.conf["ba"])
+        conf = JointBAConfig(**self.conf.ba)
         sf, sp, suv, pts = [], [], [], []
         n_pts = 0
         for k, S in sorted(sims.items()):
@@ -363,7 +411,7 @@ class Hybrid(PoseMethod):
         P0 = np.stack([poses[f] for f in frames])
         hand_uv = np.full((len(frames), 21, 2), np.nan)
         if "hand" in sources:
-            dets = detect_sequence(seq, {**DETECTION_CONF, **hand_conf}, work_dir)
+            dets = detect_sequence(seq, DetectionSettings.from_dict(hand_conf), work_dir)
             for i, f in enumerate(frames):
                 if dets.get(f) is not None and dets[f]["score"] >= conf.min_hand_score:
                     hand_uv[i] = dets[f]["px"]

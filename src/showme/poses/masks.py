@@ -21,6 +21,7 @@ frame from the depth (the release's ``SHOWMe_depth`` tree included).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Literal, get_args
 
 import numpy as np
 
@@ -29,7 +30,10 @@ from showme.data.sequence import Sequence
 from showme.errors import ShowmeError
 from showme.log import logger
 
-MASK_SOURCES = ("auto", "sequence", "depth", "background", "gt", "none")
+#: a mask setting: ``auto`` (the sequence's own masks, else its depth segmentation, else the
+#: static-background model) or one source by name
+MaskName = Literal["auto", "sequence", "depth", "background", "gt", "none"]
+MASK_SOURCES = get_args(MaskName)
 
 
 @dataclass

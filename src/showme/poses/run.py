@@ -23,12 +23,14 @@ def default_output(seq: Sequence, method: str) -> Path:
 
 
 def estimate_poses(sequence: str | Path | Sequence, method: str, out: str | Path | None = None,
-                   conf: dict | None = None, force: bool = False) -> tuple[PosesFile, Path]:
-    """Estimate (or reuse) the poses of ``sequence`` with ``method``; returns the file and its path."""
+                   conf: dict | None = None, force: bool = False,
+                   preset: str | None = None) -> tuple[PosesFile, Path]:
+    """Estimate (or reuse) the poses of ``sequence`` with ``method`` (a method or ``<method>-<preset>``
+    name, or ``preset`` named apart) and ``conf``'s overrides; returns the file and its path."""
     seq = sequence if isinstance(sequence, Sequence) else open_sequence(sequence)
-    m = get_method(method, conf)
-    out = Path(out) if out is not None else default_output(seq, method)
-    settings = {"method": m.name, **m.conf}
+    m = get_method(method, conf, preset)
+    out = Path(out) if out is not None else default_output(seq, m.label)
+    settings = {"method": m.name, **m.conf.to_dict()}
     if out.is_file() and not force:
         try:
             old = read_poses(out, expected_sequence=seq.seq_id)
@@ -40,6 +42,8 @@ def estimate_poses(sequence: str | Path | Sequence, method: str, out: str | Path
     t0 = time.time()
     pf = m.estimate(seq, out.parent)
     pf.info["seconds"] = round(time.time() - t0, 2)
+    if m.preset is not None:
+        pf.info["preset"] = m.preset
     pf.settings = settings
     write_poses(out, pf)
     if hasattr(m, "joints_file"):

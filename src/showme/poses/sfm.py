@@ -7,8 +7,9 @@
   estimated mask would pull the poses towards the camera's own (null) motion;
 - one shared pinhole camera with the known intrinsics, fixed (one camera per frame when the sequence
   has per-frame intrinsics);
-- ``features``: COLMAP's SIFT (``sift``) or a learned backend (:mod:`showme.poses.features`), whose
-  keypoints (inside the undilated masks) and matches (at most ``max_matches_per_pair`` a pair) go into
+- ``features``: COLMAP's SIFT (``sift``) or a learned backend (:mod:`showme.poses.features`);
+  ``auto`` (the default) is SIFT on a video and ALIKED + LightGlue on a static multi-camera scene
+  (:func:`sfm_features`). A learned backend's keypoints (inside the undilated masks) and matches (at most ``max_matches_per_pair`` a pair) go into
   COLMAP's database; a pair counts when COLMAP's verification finds ``verify_min_inliers`` inliers
   within ``verify_max_error_px`` making ``verify_min_inlier_ratio`` of its matches: between distant
   frames a learned matcher's mutual nearest neighbours are mostly wrong, and at 4 px a fundamental
@@ -29,7 +30,9 @@ from __future__ import annotations
 
 import shutil
 import time
+from dataclasses import dataclass
 from pathlib import Path
+from typing import ClassVar, Literal
 
 import numpy as np
 
@@ -40,28 +43,53 @@ from showme.geometry.transforms import make_transform
 from showme.log import logger, progress
 from showme.poses.base import PoseMethod, register
 from showme.poses.features.backends import build as build_backend
-from showme.poses.features.backends import get_backend
-from showme.poses.masks import MaskSource
+from showme.poses.features.backends import BACKENDS, get_backend
+from showme.poses.masks import MaskName, MaskSource
 from showme.poses.moving import moving_mask
+from showme.settings import Settings, setting
 
-#: the feature backend of ``sfm`` unless told otherwise (:data:`showme.poses.features.backends.BACKENDS`)
-DEFAULT_FEATURES = "sift"
+#: the feature backend of ``sfm`` unless told otherwise (:data:`showme.poses.features.backends.BACKENDS`,
+#: or ``auto``: :func:`sfm_features`)
+DEFAULT_FEATURES = "auto"
+#: ``auto``'s backend on a video (many frames, small steps between them) and on a static multi-camera scene
+VIDEO_FEATURES = "sift"
+RIG_FEATURES = "aliked+lightglue"
 
 
-#: settings for dark, low-contrast real images (the Robovision scenes): more and weaker features,
-#: stronger contrast normalisation, looser initialisation
-REAL_DARK_CONF = {"masks": "none", "max_num_features": 8192, "peak_threshold": 0.002, "clahe_clip": 4.0,
-                  "init_min_num_inliers": 50, "abs_pose_min_num_inliers": 15}
+#: SIFT's settings for dark, low-contrast real images (the Robovision scenes; preset ``real-dark``): more
+#: and weaker features, stronger contrast normalisation, looser initialisation
+REAL_DARK_CONF = {"features": "sift", "masks": "none", "max_num_features": 8192, "peak_threshold": 0.002,
+                  "clahe_clip": 4.0, "init_min_num_inliers": 50, "abs_pose_min_num_inliers": 15}
+#: the mapper's thresholds for an imported video (preset ``video``, what ``showme run`` uses): at most 300
+#: frames spread over it, so the steps between frames are larger than at 30 fps and an image shares fewer
+#: inliers with the model (on the 60-frame test video COLMAP's defaults, 100 / 30, broke it into three
+#: models of 19, 19 and 13 frames)
+VIDEO_SFM = {"init_min_num_inliers": 50, "abs_pose_min_num_inliers": 15}
+
+
+def is_static_rig(seq: Sequence) -> bool:
+    """Whether ``seq`` is a static multi-camera scene (per-frame intrinsics, and neither masks, depth nor a
+    ``seg/`` folder): a few calibrated views around a still object, not a video of a hand turning it."""
+    return (seq.has_per_frame_intrinsics and not seq.has_masks and not seq.has_depth
+            and not (seq.path / "seg").is_dir())
 
 
 def sfm_mask_source(seq: Sequence, masks: str) -> str:
-    """The mask source ``sfm`` uses: ``auto`` on a static multi-camera scene (per-frame intrinsics, and
-    neither masks, depth nor a ``seg/`` folder) is ``none``, since nothing moves there to segment;
-    otherwise the source asked for (:class:`~showme.poses.masks.MaskSource` resolves ``auto``)."""
-    if masks == "auto" and seq.has_per_frame_intrinsics and not seq.has_masks and not seq.has_depth \
-            and not (seq.path / "seg").is_dir():
+    """The mask source ``sfm`` uses: ``auto`` on a static multi-camera scene (:func:`is_static_rig`) is
+    ``none``, since nothing moves there to segment; otherwise the source asked for
+    (:class:`~showme.poses.masks.MaskSource` resolves ``auto``)."""
+    if masks == "auto" and is_static_rig(seq):
         return "none"
     return masks
+
+
+def sfm_features(seq: Sequence, features: str) -> str:
+    """The feature backend ``sfm`` uses: ``auto`` is :data:`RIG_FEATURES` on a static multi-camera scene
+    (wide baselines between a few views, where SIFT's matches do not chain) and :data:`VIDEO_FEATURES`
+    on a video; otherwise the backend asked for."""
+    if features != "auto":
+        return features
+    return RIG_FEATURES if is_static_rig(seq) else VIDEO_FEATURES
 
 
 #: median absolute Laplacian (grey levels, after the contrast normalisation) of a frame with ordinary
@@ -164,48 +192,81 @@ def depth_scale(seq: Sequence, rec, step: int = 3, max_points: int = 400) -> flo
     return float(np.median(ratios)) if len(ratios) >= 20 else None
 
 
+@dataclass(frozen=True)
+class SfmSettings(Settings):
+    owner: ClassVar[str] = "sfm"
+    masks: MaskName = setting("auto", "hand-object masks; auto is none on a static multi-camera scene")
+    sleeve_rgb: list[float] | None = setting(None, "sleeve colour R,G,B 0-255 removed from estimated masks "
+                                                   "(null: estimated)")
+    normalise: bool = setting(True, "CLAHE on the lightness before the features")
+    max_num_features: int = setting(4096, "features per frame at most")
+    peak_threshold: float = setting(0.0033, "SIFT's peak threshold (scaled by each image's contrast)")
+    mask_dilate_px: int = setting(7, "dilation of SIFT's masks, pixels (learned backends use the mask itself)")
+    exhaustive_max_frames: int = setting(60, "exhaustive matching up to this many frames, else sequential")
+    overlap: int = setting(12, "sequential matching: neighbours each side (plus quadratic overlap)")
+    min_model_size: int = setting(3, "frames of the smallest model kept")
+    num_threads: int = setting(-1, "COLMAP's threads (-1: all cores)")
+    seed: int = setting(0, "random seed of COLMAP and of the match subsets")
+    clahe_clip: float = setting(3.0, "CLAHE clip limit")
+    domain_size_pooling: bool = setting(False, "SIFT's domain-size pooling")
+    estimate_affine_shape: bool = setting(False, "SIFT's affine shape estimation")
+    guided_matching: bool = setting(False, "COLMAP's guided matching")
+    init_min_num_inliers: int = setting(100, "inliers of the initial pair (scaled by the contrast)")
+    abs_pose_min_num_inliers: int = setting(30, "inliers to register a frame (scaled by the contrast)")
+    min_num_matches: int = setting(15, "matches of a pair that the mapper uses")
+    refine_focal: bool = setting(False, "bundle adjustment refines the focal length (guessed intrinsics)")
+    mapper: Literal["incremental", "global", "both"] = setting(
+        "incremental", "COLMAP's incremental mapper, the global one (GLOMAP), or the global one where the "
+        "incremental one leaves frames out")
+    static_filter: Literal["auto", True, False] = setting(
+        "auto", "keep only the mask pixels that move (auto: with masks from the background model)")
+    features: str = setting(DEFAULT_FEATURES, "feature backend: auto (" + VIDEO_FEATURES + " on a video, "
+                            + RIG_FEATURES + " on a static multi-camera scene), " + ", ".join(BACKENDS))
+    extractor: dict = setting({}, "the learned extractor's settings over the backend's")
+    matcher: dict = setting({}, "the learned matcher's settings over the backend's")
+    verify_max_error_px: float = setting(2.0, "learned backends: epipolar error of an inlier, pixels")
+    verify_min_inliers: int = setting(30, "learned backends: inliers of a verified pair")
+    verify_min_inlier_ratio: float = setting(0.5, "learned backends: inliers over matches of a verified pair (0-1)")
+    max_matches_per_pair: int = setting(200, "learned backends: matches written per pair (a seeded subset; 0: all)")
+    contrast_adapt: bool = setting(True, "scale the thresholds with each image's contrast")
+
+    def check(self) -> None:
+        if self.features not in BACKENDS and self.features != "auto":
+            self.fail("features", "one of auto, " + ", ".join(BACKENDS), f"e.g. --set features={DEFAULT_FEATURES}")
+        if not 0.0 <= self.verify_min_inlier_ratio <= 1.0:
+            self.fail("verify_min_inlier_ratio", "within 0-1", "e.g. --set verify_min_inlier_ratio=0.5")
+        if self.max_matches_per_pair < 0:
+            self.fail("max_matches_per_pair", "0 or more", "e.g. --set max_matches_per_pair=200 (0: all)")
+
+
 @register
 class StructureFromMotion(PoseMethod):
     name = "sfm"
+    summary = "COLMAP structure-from-motion on the hand-object pixels (SIFT or a learned backend); scale unknown"
     metric_scale = False
-    default_conf = {"masks": "auto", "sleeve_rgb": None, "normalise": True, "max_num_features": 4096,
-                    "peak_threshold": 0.0033, "mask_dilate_px": 7, "exhaustive_max_frames": 60, "overlap": 12,
-                    "min_model_size": 3, "num_threads": -1, "seed": 0, "clahe_clip": 3.0,
-                    "domain_size_pooling": False, "estimate_affine_shape": False, "guided_matching": False, "init_min_num_inliers": 100, "abs_pose_min_num_inliers": 30,
-                    "min_num_matches": 15, "refine_focal": False, "mapper": "incremental", "static_filter": "auto",
-                    "features": DEFAULT_FEATURES, "extractor": {}, "matcher": {}, "verify_max_error_px": 2.0,
-                    "verify_min_inliers": 30, "verify_min_inlier_ratio": 0.5, "max_matches_per_pair": 200,
-                    "contrast_adapt": True}
+    Settings = SfmSettings
+    presets = {"real-dark": REAL_DARK_CONF, "video": VIDEO_SFM}
 
     def estimate(self, seq: Sequence, work_dir=None) -> PosesFile:
         import cv2
 
         pycolmap = _import_pycolmap()
         c = self.conf
-        if c["mapper"] not in ("incremental", "global", "both"):
-            raise ShowmeError(f"sfm: unknown mapper '{c['mapper']}'", None, "use incremental, global or both")
-        backend = get_backend(c["features"])
-        if not 0.0 <= float(c["verify_min_inlier_ratio"]) <= 1.0 or int(c["max_matches_per_pair"]) < 0:
-            raise ShowmeError(f"sfm: verify_min_inlier_ratio must be within 0-1 (not {c['verify_min_inlier_ratio']}) "
-                              f"and max_matches_per_pair 0 or more (not {c['max_matches_per_pair']})", None,
-                              "e.g. --set verify_min_inlier_ratio=0.5 --set max_matches_per_pair=200 (0: all)")
+        backend = get_backend(sfm_features(seq, c.features))
         # the extractor and matcher settings are checked here, before any frame is prepared
-        components = None if backend.name == "sift" else build_backend(backend, c["extractor"], c["matcher"])
+        components = None if backend.name == "sift" else build_backend(backend, c.extractor, c.matcher)
         work = Path(work_dir or ".") / f"sfm_{seq.seq_id}"
         if work.exists():
             shutil.rmtree(work)
         img_dir, mask_dir = work / "images", work / "masks"
         img_dir.mkdir(parents=True)
         mask_dir.mkdir()
-        masks = MaskSource(seq, sfm_mask_source(seq, c["masks"]), c["sleeve_rgb"])
+        masks = MaskSource(seq, sfm_mask_source(seq, c.masks), c.sleeve_rgb)
         # SIFT's masks are dilated (its keypoints need the silhouette's edge); a learned backend keeps
         # the keypoints on the hand-object itself: one on the band around it sits on the static background
-        dilate_px = c["mask_dilate_px"] if backend.name == "sift" else 0
+        dilate_px = c.mask_dilate_px if backend.name == "sift" else 0
         kernel = np.ones((2 * dilate_px + 1,) * 2, np.uint8)
-        static_filter = c["static_filter"]
-        if static_filter not in ("auto", True, False):
-            raise ShowmeError(f"sfm: static_filter must be auto, true or false, not {static_filter!r}", None,
-                              "set static_filter to auto, true or false (e.g. --set static_filter=true)")
+        static_filter = c.static_filter
         if static_filter == "auto":  # estimated masks from the static-background model cover some background
             static_filter = masks.source == "background"
         grey = None
@@ -216,8 +277,8 @@ class StructureFromMotion(PoseMethod):
         t0 = time.perf_counter()
         for i, fid in enumerate(progress(seq.frame_ids, f"preparing {seq.seq_id} for SfM")):
             rgb = seq.rgb(fid)
-            if c["normalise"]:
-                rgb = normalise_contrast(rgb, c["clahe_clip"])
+            if c.normalise:
+                rgb = normalise_contrast(rgb, c.clahe_clip)
             name = f"{fid}.png"
             cv2.imwrite(str(img_dir / name), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
             m = masks(fid)
@@ -227,7 +288,7 @@ class StructureFromMotion(PoseMethod):
                 m = cv2.dilate(m.astype(np.uint8), kernel) * 255
                 cv2.imwrite(str(mask_dir / f"{name}.png"), m)
             factors.append(contrast_factor(texture_strength(rgb, None if m is None else m > 0))
-                           if c["contrast_adapt"] else 1.0)
+                           if c.contrast_adapt else 1.0)
             names.append(name)
         # dark, low-contrast frames (a dim room, machine-vision cameras): SIFT's peak threshold and the
         # mapper's inlier counts lowered with the local contrast, and twice the features, as the settings
@@ -244,29 +305,29 @@ class StructureFromMotion(PoseMethod):
         t0 = time.perf_counter()
         opts = pycolmap.IncrementalPipelineOptions()
         # refine_focal: the intrinsics are a guess (a user's video): bundle adjustment refines the focal length
-        opts.ba_refine_focal_length = bool(c["refine_focal"])
+        opts.ba_refine_focal_length = bool(c.refine_focal)
         opts.ba_refine_principal_point = False
         opts.ba_refine_extra_params = False
         opts.multiple_models = True
-        opts.min_model_size = c["min_model_size"]
-        opts.num_threads = c["num_threads"]
-        opts.random_seed = c["seed"]
-        opts.min_num_matches = c["min_num_matches"]
-        opts.mapper.init_min_num_inliers = max(15, int(round(c["init_min_num_inliers"] * seq_factor)))
-        opts.mapper.abs_pose_min_num_inliers = max(10, int(round(c["abs_pose_min_num_inliers"] * seq_factor)))
+        opts.min_model_size = c.min_model_size
+        opts.num_threads = c.num_threads
+        opts.random_seed = c.seed
+        opts.min_num_matches = c.min_num_matches
+        opts.mapper.init_min_num_inliers = max(15, int(round(c.init_min_num_inliers * seq_factor)))
+        opts.mapper.abs_pose_min_num_inliers = max(10, int(round(c.abs_pose_min_num_inliers * seq_factor)))
         recs = {}
-        if c["mapper"] in ("incremental", "both"):
+        if c.mapper in ("incremental", "both"):
             logger.info("%s: incremental mapping of %d frames (%s matching)", seq.seq_id, len(names), pairing)
             recs = dict(pycolmap.incremental_mapping(db, img_dir, work / "models", opts) or {})
-        if c["mapper"] == "global" or (c["mapper"] == "both" and max((r.num_reg_images() for r in recs.values()),
+        if c.mapper == "global" or (c.mapper == "both" and max((r.num_reg_images() for r in recs.values()),
                                                                      default=0) < len(names)):
             # global SfM (GLOMAP: rotation averaging, then positions): it needs no chain of three-view
             # tracks from one image to the next, which a ring of widely spaced cameras does not have
             gopts = pycolmap.GlobalPipelineOptions()
-            gopts.num_threads = c["num_threads"]
-            gopts.random_seed = c["seed"]
-            gopts.min_num_matches = c["min_num_matches"]
-            gopts.mapper.bundle_adjustment.refine_focal_length = bool(c["refine_focal"])
+            gopts.num_threads = c.num_threads
+            gopts.random_seed = c.seed
+            gopts.min_num_matches = c.min_num_matches
+            gopts.mapper.bundle_adjustment.refine_focal_length = bool(c.refine_focal)
             gopts.mapper.bundle_adjustment.refine_extra_params = False
             gopts.mapper.global_positioning.use_gpu = False
             gopts.mapper.bundle_adjustment.ceres.use_gpu = False
@@ -316,7 +377,7 @@ class StructureFromMotion(PoseMethod):
             logger.info("%s [sfm]: %d model(s), the largest registers %d/%d frames", seq.seq_id, len(models),
                         len(best), len(names))
         return PosesFile(seq.seq_id, self.name, {f: best.get(f) for f in seq.frame_ids}, False,
-                         settings={"method": self.name, **c, "mask_source": masks.source}, info=info)
+                         settings={"method": self.name, **c.to_dict(), "mask_source": masks.source}, info=info)
 
     def _sift_database(self, seq: Sequence, db: Path, img_dir: Path, mask_dir: Path, names: list[str],
                        factors: dict[str, float], use_masks: bool, timings: dict) -> str:
@@ -327,11 +388,11 @@ class StructureFromMotion(PoseMethod):
         pycolmap = _import_pycolmap()
         c = self.conf
         sift = pycolmap.SiftExtractionOptions()
-        sift.domain_size_pooling = c["domain_size_pooling"]
-        sift.estimate_affine_shape = c["estimate_affine_shape"]
+        sift.domain_size_pooling = c.domain_size_pooling
+        sift.estimate_affine_shape = c.estimate_affine_shape
         ext = pycolmap.FeatureExtractionOptions()
         ext.sift = sift
-        ext.num_threads = c["num_threads"]
+        ext.num_threads = c.num_threads
         ext.use_gpu = False
         per_frame = seq.has_per_frame_intrinsics
         groups = [[n] for n in names] if per_frame else [names]
@@ -339,8 +400,8 @@ class StructureFromMotion(PoseMethod):
         for group in groups:
             # the threshold of the group's median frame (per frame when each frame has its own camera)
             factor = float(np.median([factors[n] for n in group]))
-            sift.peak_threshold = c["peak_threshold"] * factor
-            sift.max_num_features = c["max_num_features"] * (2 if factor < 1.0 else 1)
+            sift.peak_threshold = c.peak_threshold * factor
+            sift.max_num_features = c.max_num_features * (2 if factor < 1.0 else 1)
             ext.sift = sift
             intr = seq.intrinsics(group[0][:-4])
             reader = pycolmap.ImageReaderOptions()
@@ -356,18 +417,18 @@ class StructureFromMotion(PoseMethod):
         t0 = time.perf_counter()
         match = pycolmap.FeatureMatchingOptions()
         match.use_gpu = False
-        match.num_threads = c["num_threads"]
-        match.guided_matching = c["guided_matching"]
-        if len(names) <= c["exhaustive_max_frames"]:
+        match.num_threads = c.num_threads
+        match.guided_matching = c.guided_matching
+        if len(names) <= c.exhaustive_max_frames:
             pycolmap.match_exhaustive(db, matching_options=match, device=pycolmap.Device.cpu)
         else:
             pair = pycolmap.SequentialPairingOptions()
-            pair.overlap = c["overlap"]
+            pair.overlap = c.overlap
             pair.quadratic_overlap = True
             pair.loop_detection = False
             pycolmap.match_sequential(db, matching_options=match, pairing_options=pair, device=pycolmap.Device.cpu)
         timings["match_s"] = time.perf_counter() - t0
-        return pairing_label(len(names), c["exhaustive_max_frames"], c["overlap"])
+        return pairing_label(len(names), c.exhaustive_max_frames, c.overlap)
 
     def _learned_database(self, seq: Sequence, backend, components, db: Path, img_dir: Path, mask_dir: Path,
                           names: list[str], work_dir, mask_source: str, timings: dict) -> str:
@@ -379,24 +440,24 @@ class StructureFromMotion(PoseMethod):
         c = self.conf
         extractor, matcher = components
         cache = Path(work_dir or ".") / f"features_{seq.seq_id}"
-        key = {"images": {k: c[k] for k in ("normalise", "clahe_clip", "mask_dilate_px", "static_filter", "masks",
-                                            "sleeve_rgb")}, "mask_source": mask_source}
+        key = {"images": {k: getattr(c, k) for k in ("normalise", "clahe_clip", "mask_dilate_px", "static_filter",
+                                                     "masks", "sleeve_rgb")}, "mask_source": mask_source}
         t0 = time.perf_counter()
         feats = extract_features(extractor, img_dir, mask_dir if mask_source != "none" else None, names, cache, key,
-                                 c["max_num_features"])
+                                 c.max_num_features)
         timings["extract_s"] = time.perf_counter() - t0
         t0 = time.perf_counter()
-        pairs = image_pairs(len(names), c["exhaustive_max_frames"], c["overlap"])
+        pairs = image_pairs(len(names), c.exhaustive_max_frames, c.overlap)
         matches = match_features(matcher, feats, names, pairs, cache, extractor)
         timings["match_s"] = time.perf_counter() - t0
         t0 = time.perf_counter()
         fids = [n[:-4] for n in names]
         write_database(db, names, [seq.intrinsics(f) for f in fids], feats,
-                       capped_matches(matches, c["max_matches_per_pair"], c["seed"]),
-                       shared_camera=not seq.has_per_frame_intrinsics, min_matches=c["verify_min_inliers"])
-        verified = verify(db, c["verify_max_error_px"], c["verify_min_inliers"], num_threads=c["num_threads"],
-                          seed=c["seed"], min_inlier_ratio=c["verify_min_inlier_ratio"])
+                       capped_matches(matches, c.max_matches_per_pair, c.seed),
+                       shared_camera=not seq.has_per_frame_intrinsics, min_matches=c.verify_min_inliers)
+        verified = verify(db, c.verify_max_error_px, c.verify_min_inliers, num_threads=c.num_threads,
+                          seed=c.seed, min_inlier_ratio=c.verify_min_inlier_ratio)
         timings["verify_s"] = time.perf_counter() - t0
         logger.info("%s [sfm %s]: %d keypoints per frame (median), %d pairs matched, %d verified", seq.seq_id,
                     backend.name, int(np.median([len(f) for f in feats])) if feats else 0, len(pairs), verified)
-        return f"{pairing_label(len(names), c['exhaustive_max_frames'], c['overlap'])}, {backend.name}"
+        return f"{pairing_label(len(names), c.exhaustive_max_frames, c.overlap)}, {backend.name}"

@@ -2,8 +2,9 @@
 
 A method turns a :class:`~showme.recon.views.ViewSet` (posed frames with
 masks, RGB when ``needs_rgb``) into a mesh in the frame of the poses. Each
-lives in its own module and registers itself; its ``default_conf`` holds
-every setting, saved beside the mesh.
+lives in its own module and registers itself; its ``Settings`` (a frozen
+dataclass, :mod:`showme.settings`) holds every setting, saved beside the
+mesh; ``presets`` are its named variants.
 """
 
 from __future__ import annotations
@@ -31,10 +32,9 @@ class ReconResult:
 
 
 class ReconMethod(Configurable):
-    """Base class: subclasses set ``name``, ``default_conf``, ``needs_rgb`` and implement :meth:`reconstruct`."""
+    """Base class: subclasses set ``name``, ``Settings``, ``presets``, ``needs_rgb`` and implement :meth:`reconstruct`."""
 
     name: str = ""
-    default_conf: dict = {}
     needs_rgb: bool = False
 
     def reconstruct(self, views: ViewSet, work_dir) -> ReconResult:  # pragma: no cover - abstract
@@ -51,5 +51,6 @@ register = REGISTRY.register
 method_names = REGISTRY.names
 
 
-def get_method(name: str, conf: dict | None = None) -> ReconMethod:
-    return REGISTRY.get(name, conf)
+def get_method(name: str, conf: dict | None = None, preset: str | None = None) -> ReconMethod:
+    """The method ``name`` (or ``<method>-<preset>``) with ``preset``'s and then ``conf``'s overrides."""
+    return REGISTRY.get(name, conf, preset)

@@ -12,20 +12,27 @@ image pyramid sharpened (Gaussian blur of the colour targets) stage by stage.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from typing import ClassVar
+
 from showme.recon.base import register
-from showme.recon.optimise import Batch, GridSurfaceMethod
+from showme.recon.optimise import Batch, GridSurfaceMethod, GridSurfaceSettings
+from showme.settings import setting
+
+
+@dataclass(frozen=True)
+class FdrSettings(GridSurfaceSettings):
+    owner: ClassVar[str] = "fdr"
+    coarse_samples: int = setting(96, "steps of the coarse march that finds the first surface crossing")
+    w_mask: float = setting(1.0, "weight of the silhouette loss")
+    tau_voxels: float = setting(0.5, "width of the silhouette's logistic, voxels")
 
 
 @register
 class FastDiffRendering(GridSurfaceMethod):
     name = "fdr"
-    default_conf = {
-        **GridSurfaceMethod.common_conf,
-        "stages": [[64, 400, 4.0], [128, 600, 2.0], [192, 600, 0.0]],
-        "coarse_samples": 96,
-        "w_mask": 1.0,
-        "tau_voxels": 0.5,
-    }
+    summary = "fast differentiable surface rendering of a sparse-grid SDF, from the visual hull"
+    Settings = FdrSettings
 
     def render_loss(self, b: Batch, progress: float) -> dict:
         import torch
@@ -53,8 +60,8 @@ class FastDiffRendering(GridSurfaceMethod):
         if wrong.any():
             xm = (o[wrong] + t_min[wrong, None] * d[wrong]).detach()
             f_min = self.grid.query(xm)["sdf"]
-            tau = self.conf["tau_voxels"] * self.grid.lat.voxel
-            losses["mask"] = self.conf["w_mask"] * F.binary_cross_entropy_with_logits(
+            tau = self.stage.tau_voxels * self.grid.lat.voxel
+            losses["mask"] = self.stage.w_mask * F.binary_cross_entropy_with_logits(
                 -f_min / tau, mask[wrong], reduction="sum") / M
         else:
             losses["mask"] = torch.zeros((), device=o.device)

@@ -34,10 +34,12 @@ def refined_poses_path(mesh_path: Path) -> Path:
 
 def reconstruct(sequence: str | Path | Sequence, poses: str | Path | PosesFile, method: str,
                 out: str | Path | None = None, conf: dict | None = None, masks: str = "auto",
-                max_views: int | None = None, force: bool = False) -> tuple[ReconResult | None, Path]:
+                max_views: int | None = None, force: bool = False,
+                preset: str | None = None) -> tuple[ReconResult | None, Path]:
     """Reconstruct ``sequence`` from ``poses`` with ``method``; returns the result (``None`` when reused) and the mesh path.
 
-    ``poses``: a poses file, a :class:`PosesFile`, or ``"gt"`` for the sequence's GT poses (oracle runs).
+    ``poses``: a poses file, a :class:`PosesFile`, or ``"gt"`` for the sequence's GT poses (oracle runs);
+    ``method``: a method or ``<method>-<preset>`` name (or ``preset`` named apart).
     """
     seq = sequence if isinstance(sequence, Sequence) else open_sequence(sequence)
     poses_path = None
@@ -46,11 +48,11 @@ def reconstruct(sequence: str | Path | Sequence, poses: str | Path | PosesFile, 
     elif not isinstance(poses, PosesFile):
         poses_path = Path(poses)
         poses = read_poses(poses_path, expected_sequence=seq.seq_id)
-    m = get_method(method, conf)
-    out = Path(out) if out is not None else default_output(seq, m.name, poses.method or "poses")
+    m = get_method(method, conf, preset)
+    out = Path(out) if out is not None else default_output(seq, m.label, poses.method or "poses")
     if out.suffix.lower() not in (".ply", ".obj", ".glb"):
         raise ShowmeError("the mesh must be written as .ply, .obj or .glb", out, "give --out a file name like mesh.ply")
-    settings = {"method": m.name, "conf": m.conf, "poses_method": poses.method,
+    settings = {"method": m.name, "conf": m.conf.to_dict(), "poses_method": poses.method,
                 "poses_settings": poses.settings, "masks": masks, "max_views": max_views}
     sp = settings_path(out)
     if out.is_file() and sp.is_file() and not force:
@@ -75,7 +77,7 @@ def reconstruct(sequence: str | Path | Sequence, poses: str | Path | PosesFile, 
               "poses_file": None if poses_path is None else str(poses_path),
               "mask_source": views.mask_source, "views": len(views),
               "skipped_no_pose": len(views.skipped_no_pose), "skipped_empty_mask": len(views.skipped_empty_mask),
-              "faces": int(len(result.mesh.faces)), "seconds": round(seconds, 2),
+              "faces": int(len(result.mesh.faces)), "seconds": round(seconds, 2), "preset": m.preset,
               "seconds_loading": round(t_load, 2), "interrupted": result.interrupted, "info": result.info}
     if result.refined_poses is not None:
         refined = PosesFile(seq.seq_id, f"{poses.method}+{m.name}", dict(result.refined_poses),

@@ -44,44 +44,61 @@ are written beside the mesh.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
+from typing import ClassVar, Literal
 
 from showme.recon.base import register
-from showme.recon.optimise import Batch, GridSurfaceMethod
+from showme.recon.optimise import Batch, GridSurfaceMethod, GridSurfaceSettings
+from showme.settings import setting
+
+
+@dataclass(frozen=True)
+class SdfSettings(GridSurfaceSettings):
+    owner: ClassVar[str] = "sdf"
+    stages: list = setting([[192, 1000, 0.0]], GridSurfaceSettings.__dataclass_fields__["stages"].metadata["doc"])
+    colour_model: Literal["view_sh", "shaded"] = setting("shaded", "view_sh or shaded (see fdr)")
+    init_redistance: bool = setting(True, "the initial hull field made a first-order signed distance")
+    alpha_init: float | Literal["auto"] = setting("auto", "the initial hull's alpha (fraction of the views), or auto")
+    rays: int = setting(1024, "rays per batch")
+    window_voxels: float = setting(12.0, "half-width of a ray's window around its first crossing, voxels")
+    lr_sdf: float = setting(0.15, "the SDF's learning rate, voxels per step")
+    lr_decay: float = setting(0.1, "the SDF and colour learning rates cosine-decayed over a stage to this fraction")
+    w_eikonal: float = setting(1.0, "weight of the eikonal term")
+    reg_points: Literal["random", "rays"] = setting("rays", "where the eikonal and smoothness terms are taken")
+    init_band_voxels: float = setting(12.0, "the band of the initial redistancing, voxels")
+    refine_poses: bool = setting(True, "refine the camera poses (in a pose pass before the carving)")
+    lr_pose: float = setting(3e-5, "the pose corrections' learning rate (cosine-decayed)")
+    pose_knot_frames: int = setting(10, "a pose-correction knot every this many views")
+    fine_samples: int = setting(40, "NeuS sections rendered per ray")
+    lr_sharpness: float = setting(0.02, "learning rate of the opacity transition's sharpness")
+    init_sharpness: float = setting(0.5, "the opacity transition's start, per voxel (then learned)")
+    w_mask: float = setting(0.5, "weight of the mask loss")
+    pose_pass_iterations: int = setting(1000, "iterations of the pose pass (0: no pass)")
+    pose_pass: dict = setting({"fine_samples": 16, "window_voxels": 4.0, "lr_sdf": 0.05, "lr_decay": 1.0,
+                               "w_eikonal": 0.1, "reg_points": "random", "init_sharpness": 2.0},
+                              "settings of the pose pass (a narrow window, a sharp start, small SDF steps)")
+    carving_after_pass: dict = setting({"lr_decay": 1.0}, "settings of the carving stages after a pose pass (a "
+                                                          "stage's own overrides win)")
+
+    def check(self) -> None:
+        super().check()
+        for key in ("pose_pass", "carving_after_pass"):
+            self.check_overrides(key, getattr(self, key), exclude=("stages", "pose_pass", "carving_after_pass"))
 
 
 @register
 class NeuSGrid(GridSurfaceMethod):
     name = "sdf"
-    default_conf = {
-        **GridSurfaceMethod.common_conf,
-        "stages": [[192, 1000, 0.0]],
-        "colour_model": "shaded",
-        "lr_shading": 0.01,
-        "shading_normal_grad": True,
-        "init_redistance": True,
-        "alpha_init": "auto",
-        "rays": 1024,
-        "fine_samples": 40,
-        "window_voxels": 12.0,
-        "lr_sdf": 0.15,
-        "lr_decay": 0.1,
-        "w_eikonal": 1.0,
-        "reg_points": "rays",
-        "lr_sharpness": 0.02,
-        "init_sharpness": 0.5,
-        "init_band_voxels": 12.0,
-        "w_mask": 0.5,
-        "refine_poses": True,
-        "lr_pose": 3e-5,
-        "pose_knot_frames": 10,
-        "pose_pass_iterations": 1000,
-        "pose_pass": {"fine_samples": 16, "window_voxels": 4.0, "lr_sdf": 0.05, "lr_decay": 1.0,
-                      "w_eikonal": 0.1, "reg_points": "random", "init_sharpness": 2.0},
-        # settings of the carving stages after a pose pass (a stage's own overrides win): a constant SDF
-        # step there. From the 12 bench sequences' estimated poses it scores F@5mm 83.7 / F@2mm 61.6,
-        # the decay to a tenth that the carving without a pass has 83.3 / 62.4 (bench_recon.py
-        # --methods sdf / sdf-decay): a draw, and the constant step is what the published figures used
-        "carving_after_pass": {"lr_decay": 1.0},
+    summary = "NeuS-style volume rendering of a grid SDF that also refines the camera poses"
+    Settings = SdfSettings
+    presets = {
+        "fixed": {"refine_poses": False},  # no pose refinement (exact poses need none)
+        # the carving after the pose pass with the configuration's step decay (to a tenth), not a constant step
+        "decay": {"carving_after_pass": {}},
+        # what `showme run` uses, as bench_run.py measured it on a 20-s video (520 s in all, F@5mm 35.7%): one
+        # stage with the pose pass's narrow window and small steps, the poses refined in it; the defaults
+        # (that pass, then the carving) take about twice as long
+        "video": {**SdfSettings().pose_pass, "init_band_voxels": 4.0, "pose_pass_iterations": 0},
     }
 
     def stage_plan(self) -> list:
@@ -93,19 +110,19 @@ class NeuSGrid(GridSurfaceMethod):
         (``pose_stages``)."""
         plan = super().stage_plan()
         if self.has_pose_pass:
-            after = dict(self.conf["carving_after_pass"])
+            after = dict(self.conf.carving_after_pass)
             plan = [(res, iters, blur, {**after, **own}) for res, iters, blur, own in plan]
-            plan.insert(0, (plan[0][0], int(self.conf["pose_pass_iterations"]), plan[0][2],
-                            dict(self.conf["pose_pass"])))
+            plan.insert(0, (plan[0][0], self.conf.pose_pass_iterations, plan[0][2],
+                            dict(self.conf.pose_pass)))
         return plan
 
     @property
     def has_pose_pass(self) -> bool:
-        return bool(self.conf["refine_poses"]) and int(self.conf["pose_pass_iterations"]) > 0
+        return self.conf.refine_poses and self.conf.pose_pass_iterations > 0
 
     def pose_stage_count(self, plan: list) -> int:
         """With a pose pass and ``pose_stages`` None, the pass alone refines the poses."""
-        if self.conf["pose_stages"] is None and self.has_pose_pass:
+        if self.conf.pose_stages is None and self.has_pose_pass:
             return 1
         return super().pose_stage_count(plan)
 
@@ -115,16 +132,16 @@ class NeuSGrid(GridSurfaceMethod):
 
         if changed:
             with torch.no_grad():
-                self.log_s.fill_(math.log(float(self.conf["init_sharpness"]) / self.grid.lat.voxel))
+                self.log_s.fill_(math.log(float(self.stage.init_sharpness) / self.grid.lat.voxel))
 
     def extra_setup(self) -> None:
         import torch
 
         # inverse width of the opacity transition, metres^-1 (log, learned)
-        self.log_s = torch.tensor(math.log(float(self.conf["init_sharpness"]) / self.grid.lat.voxel), device=self.device, requires_grad=True)
+        self.log_s = torch.tensor(math.log(float(self.stage.init_sharpness) / self.grid.lat.voxel), device=self.device, requires_grad=True)
 
     def extra_parameter_groups(self) -> list:
-        return [{"params": [self.log_s], "lr": self.conf["lr_sharpness"]}]
+        return [{"params": [self.log_s], "lr": self.stage.lr_sharpness}]
 
     def _weights(self, o, d, te):
         """NeuS weights ``MxS`` of the sections between the ``Mx(S+1)`` depths ``te`` along rays ``o + t d``,
@@ -144,7 +161,7 @@ class NeuSGrid(GridSurfaceMethod):
         import torch.nn.functional as F
 
         o, d = b.o, b.d
-        n_f = int(self.conf["fine_samples"])
+        n_f = int(self.stage.fine_samples)
         M = len(o)
         with torch.no_grad():
             t_mid, half = self.render_window(b)  # around the first crossing, else the closest approach
@@ -160,4 +177,4 @@ class NeuSGrid(GridSurfaceMethod):
         fg = mask > 0
         l_rgb = (rgb[fg] - b.rgb[fg]).abs().mean() if fg.any() else rgb.sum() * 0
         l_mask = F.binary_cross_entropy(opacity, mask)
-        return {"rgb": l_rgb, "mask": self.conf["w_mask"] * l_mask}
+        return {"rgb": l_rgb, "mask": self.stage.w_mask * l_mask}

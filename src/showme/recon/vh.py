@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
@@ -28,6 +29,7 @@ from showme.recon.grid import Lattice
 from showme.recon.mesh_extract import field_to_mesh
 from showme.recon.silhouettes import SilhouetteStack
 from showme.recon.views import ViewSet
+from showme.settings import Settings, setting
 
 OUT_OF_VIEW = -1.0e3  # field value of points seen by fewer than beta views
 
@@ -116,22 +118,28 @@ def find_box(stack: SilhouetteStack, views: ViewSet, alpha: int, beta: int, coar
     return occupied_box(occ, f.lo, f.voxel, margin_voxels=2)
 
 
+@dataclass(frozen=True)
+class VhSettings(Settings):
+    owner: ClassVar[str] = "vh"
+    resolution: int = setting(256, "cells along the longest side of the box")
+    coarse: int = setting(32, "first level of the coarse-to-fine")
+    alpha: int | None = setting(None, "views that may put a kept point outside their silhouette (null: N/8)")
+    beta: int | None = setting(None, "views that must see a kept point (null: N/4)")
+    min_component: float = setting(0.1, "connected pieces smaller than this fraction of the largest are dropped")
+    device: str = setting("auto", "torch device: auto (a GPU when there is one), cpu, cuda...")
+
+
 @register
 class VisualHull(ReconMethod):
     name = "vh"
+    summary = "the robust visual hull of the paper, coarse to fine"
     needs_rgb = False
-    default_conf = {
-        "resolution": 256,   # cells along the longest side of the box
-        "coarse": 32,        # first level of the coarse-to-fine
-        "alpha": None,       # views that may put a kept point outside their silhouette (None: N/8)
-        "beta": None,        # views that must see a kept point (None: N/4)
-        "min_component": 0.1,
-        "device": "auto",
-    }
+    Settings = VhSettings
+    presets = {"strict": {"alpha": 0}}  # every view's silhouette must hold a kept point
 
     def thresholds(self, n: int) -> tuple[int, int]:
-        a = self.conf["alpha"]
-        b = self.conf["beta"]
+        a = self.conf.alpha
+        b = self.conf.beta
         alpha = int(n // 8) if a is None else int(a)
         beta = int(n // 4) if b is None else int(b)
         return alpha, beta
@@ -139,16 +147,16 @@ class VisualHull(ReconMethod):
     def field(self, views: ViewSet, stack: SilhouetteStack | None = None) -> HullField:
         from showme.recon.device import torch_device
 
-        stack = stack or SilhouetteStack(views.views, torch_device(self.conf["device"]))
+        stack = stack or SilhouetteStack(views.views, torch_device(self.conf.device))
         alpha, beta = self.thresholds(len(views))
         lo, hi = find_box(stack, views, alpha, beta)
         logger.info("%s: visual hull over a box of %s (alpha=%d, beta=%d, %d views)", views.sequence,
                     np.round(hi - lo, 4).tolist(), alpha, beta, len(views))
-        return robust_hull_field(stack, lo, hi, int(self.conf["resolution"]), int(self.conf["coarse"]), alpha, beta)
+        return robust_hull_field(stack, lo, hi, int(self.conf.resolution), int(self.conf.coarse), alpha, beta)
 
     def reconstruct(self, views: ViewSet, work_dir) -> ReconResult:
         f = self.field(views)
-        mesh = field_to_mesh(f.values, f.lo, f.voxel, self.conf["min_component"])
+        mesh = field_to_mesh(f.values, f.lo, f.voxel, self.conf.min_component)
         alpha, beta = self.thresholds(len(views))
         return ReconResult(mesh, info={"alpha": alpha, "beta": beta, "voxel": f.voxel,
                                        "box": [f.lo.tolist(), f.hi.tolist()]})

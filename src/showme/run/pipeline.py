@@ -12,9 +12,10 @@ unchanged (so an interrupted run picks up where it stopped):
    from the image size (a 70° horizontal field of view, the principal point at the centre), refined
    by SfM with the focal length free when SfM registers at least half of the frames. Written as
    ``intrinsics.json``; ``run.json`` says which was used.
-4. ``poses``: stage 1 (default ``hybrid``), ``OUT/poses.json``.
+4. ``poses``: stage 1 (default ``hybrid``), ``OUT/poses.json``. A method with a ``video`` preset runs
+   with it unless another preset is named (``hybrid`` is ``hybrid-video``: ``showme methods`` lists it).
 5. ``preview``: the visual hull (``OUT/preview_vh.ply``), written before the slower method.
-6. ``mesh``: stage 2 (default ``sdf``), ``OUT/mesh.ply`` and ``OUT/mesh.glb`` with vertex colours
+6. ``mesh``: stage 2 (default ``sdf``, so ``sdf-video``), ``OUT/mesh.ply`` and ``OUT/mesh.glb`` with vertex colours
    from the frames; in metres when the poses are metric (the hand gives the scale).
 7. ``report``: ``OUT/index.html`` with frames, masks, the camera path and turntable renders.
 """
@@ -31,20 +32,14 @@ import numpy as np
 from showme.errors import ShowmeError
 from showme.hashing import settings_digest
 from showme.log import logger
-from showme.recon.sdf import NeuSGrid
 
 DEFAULT_HFOV_DEG = 70.0
 # SfM's free focal length replaces the default only within this factor of it
 FOCAL_BAND = (0.87, 1.15)
 
-# SfM's mapper thresholds for an imported video: at most 300 frames spread over it, so the steps between
-# frames are larger than at 30 fps and an image shares fewer inliers with the model (on the 60-frame test
-# video COLMAP's defaults, 100 / 30, broke it into three models of 19, 19 and 13 frames)
-RUN_SFM = {"init_min_num_inliers": 50, "abs_pose_min_num_inliers": 15}
-# sdf as bench_run.py measured it on a 20-s video (520 s in all, F@5mm 35.7%): one stage with the narrow
-# window and small steps of before 2026-12-16 (those of sdf's pose pass), the poses refined in it. sdf's
-# defaults (that pass, then the carving) take about twice as long; the user's settings win
-RUN_SDF = {**NeuSGrid.default_conf["pose_pass"], "init_band_voxels": 4.0, "pose_pass_iterations": 0}
+#: the preset a method runs with in ``showme run`` when it has one and the user named none
+#: (``sfm-video``, ``hybrid-video``, ``sdf-video``: :data:`showme.poses.sfm.VIDEO_SFM`, ``sdf``'s presets)
+VIDEO_PRESET = "video"
 
 EXIT_NO_HAND = 3
 EXIT_STATIC = 4
@@ -121,7 +116,11 @@ def run_pipeline(input_path: str | Path, out: str | Path, config: RunConfig | No
     A stage is reused when it finished before with the same key (its settings and its inputs' keys);
     an error keeps every file already written and is recorded in ``run.json`` under its stage.
     """
+    from showme.poses.base import REGISTRY as POSES
+    from showme.recon.base import REGISTRY as RECON
+
     config = config or RunConfig()
+    poses_method, recon_method = video_method(config.poses, POSES), video_method(config.recon, RECON)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     rec = RunRecord(out, config)
@@ -133,12 +132,12 @@ def run_pipeline(input_path: str | Path, out: str | Path, config: RunConfig | No
         stage = "intrinsics"
         seq, key = _intrinsics(seq, out, config, rec, key)
         stage = "poses"
-        poses_path, key = _poses(seq, out, config, rec, key)
-        if config.preview and config.recon != "vh":
+        poses_path, key = _poses(seq, out, config, rec, key, poses_method)
+        if config.preview and RECON.resolve(recon_method)[0].name != "vh":
             stage = "preview"
             _mesh(seq, poses_path, "vh", out / "preview_vh.ply", {}, rec, "preview", key)
         stage = "mesh"
-        _mesh(seq, poses_path, config.recon, out / "mesh.ply", config.recon_conf, rec, "mesh", key)
+        _mesh(seq, poses_path, recon_method, out / "mesh.ply", config.recon_conf, rec, "mesh", key)
         stage = "report"
         from showme.run.page import write_page
 
@@ -270,7 +269,7 @@ def _intrinsics(seq, out: Path, config: RunConfig, rec: RunRecord, key: str):
         _say(f"3. intrinsics: none given; default from the image size (fx = fy = {intr.fx:.1f} px, a "
              f"{DEFAULT_HFOV_DEG:.0f} deg field of view), refined by SfM with the focal length free")
         source = "default from the image size"
-        pf, _ = estimate_poses(seq, "sfm", out / "work" / "poses_sfm_focal.json",
+        pf, _ = estimate_poses(seq, f"sfm-{VIDEO_PRESET}", out / "work" / "poses_sfm_focal.json",
                                _sfm_settings("sfm", {"refine_focal": True, "sleeve_rgb": config.sleeve_rgb},
                                              _estimated_masks(rec)), force=True)
         registered = sum(T is not None for T in pf.poses.values())
@@ -303,40 +302,48 @@ def _estimated_masks(rec: RunRecord) -> bool:
     return str(rec.stage("masks").get("source", "")).startswith("static-background")
 
 
+def video_method(name: str, registry) -> str:
+    """``name`` with its method's ``video`` preset (:data:`VIDEO_PRESET`) when it has one and ``name`` names
+    no preset: the settings measured on imported videos, listed by ``showme methods``."""
+    cls, preset = registry.resolve(name)
+    if preset is None and VIDEO_PRESET in cls.presets:
+        return f"{cls.name}-{VIDEO_PRESET}"
+    return name
+
+
 def _sfm_settings(method: str, conf: dict, estimated_masks: bool) -> dict:
-    """``conf`` with the run's SfM settings (:data:`RUN_SFM`, and the static-pixel filter of
-    :mod:`showme.poses.moving` when the masks are the static-background model's) where the user did not
-    set them: the masks the run writes are the sequence's own to ``sfm``, which cannot tell that they are
-    estimated. Methods that run ``sfm`` inside (the hybrids) take them in their ``sfm`` settings."""
+    """``conf`` with the static-pixel filter of :mod:`showme.poses.moving` on when the masks are the
+    static-background model's, where the user did not set it: the masks the run writes are the sequence's
+    own to ``sfm``, which cannot tell that they are estimated. Methods that run ``sfm`` inside (the
+    hybrids) take it in their ``sfm`` settings."""
     from showme.poses.base import REGISTRY
 
-    ours = {**RUN_SFM, "static_filter": estimated_masks}
-    defaults = REGISTRY.get(method, {}).default_conf
+    defaults = REGISTRY.resolve(method)[0].defaults()
     if "static_filter" in defaults:
-        return {**ours, **conf}
-    if "sfm" in defaults:
-        return {**conf, "sfm": {**ours, **dict(defaults.get("sfm") or {}), **dict(conf.get("sfm") or {})}}
+        return {"static_filter": estimated_masks, **conf}
+    if "sfm" in defaults and "static_filter" not in (conf.get("sfm") or {}) and "sfm.static_filter" not in conf:
+        return {**conf, "sfm.static_filter": estimated_masks}
     return conf
 
 
-def _poses(seq, out: Path, config: RunConfig, rec: RunRecord, key: str):
+def _poses(seq, out: Path, config: RunConfig, rec: RunRecord, key: str, method: str):
     from showme.poses.run import estimate_poses
 
-    conf = _sfm_settings(config.poses, dict(config.poses_conf), _estimated_masks(rec))
+    conf = _sfm_settings(method, dict(config.poses_conf), _estimated_masks(rec))
     if config.sleeve_rgb is not None and "sleeve_rgb" not in conf:
         conf["sleeve_rgb"] = config.sleeve_rgb
-    key = stage_key(key, method=config.poses, conf=conf)
+    key = stage_key(key, method=method, conf=conf)
     fresh = not rec.current("poses", key)
     t0 = time.time()
-    _say(f"4. poses: {config.poses}" + ("" if fresh else " (reusing)"))
-    pf, path = estimate_poses(seq, config.poses, out / "poses.json", conf, force=fresh)
+    _say(f"4. poses: {method}" + ("" if fresh else " (reusing)"))
+    pf, path = estimate_poses(seq, method, out / "poses.json", conf, force=fresh)
     n = sum(T is not None for T in pf.poses.values())
     if n == 0:
-        raise ShowmeError(f"stage 1 ({config.poses}) placed no frame", path,
+        raise ShowmeError(f"stage 1 ({method}) placed no frame", path,
                           "check the masks in masks/ and that the hand is visible; try --poses sfm or hand-fixed")
     _say(f"   {n}/{len(pf.poses)} frames posed, "
          f"{'metric scale (from the hand)' if pf.metric_scale else 'scale unknown'}")
-    rec.done("poses", key=key, method=config.poses, posed=n, frames=len(pf.poses), metric_scale=pf.metric_scale,
+    rec.done("poses", key=key, method=method, posed=n, frames=len(pf.poses), metric_scale=pf.metric_scale,
              file=str(path), seconds=round(time.time() - t0, 2) if fresh else rec.stage("poses").get("seconds"))
     return path, key
 
@@ -349,8 +356,6 @@ def _mesh(seq, poses_path: Path, method: str, out_mesh: Path, conf: dict, rec: R
     from showme.recon.run import reconstruct
     from showme.run.colour import vertex_colours
 
-    if method == "sdf":
-        conf = {**RUN_SDF, **conf}
     key = stage_key(key, method=method, conf=conf)
     if rec.current(stage, key) and out_mesh.is_file() and out_mesh.with_suffix(".glb").is_file():
         _say(f"{'5' if stage == 'preview' else '6'}. {stage}: reusing {out_mesh}")
