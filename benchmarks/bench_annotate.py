@@ -69,11 +69,12 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=Path("bench_data/annotate"))
     args = ap.parse_args()
 
-    from showme.annotate.clouds import ScanModel
+    from showme.geometry.clouds import ScanModel
     from showme.annotate.hand_fit import HandFitConfig, register_hand
     from showme.annotate.pipeline import detected_keypoints
     from showme.annotate.refine import RefineConfig, refine_poses
-    from showme.annotate.segment import frame_points, read_segmentation, segment_sequence
+    from showme.annotate.segment import frame_points, segment_sequence
+    from showme.masks.depth import read_segmentation
     from showme.annotate.track import TrackConfig, track_sequence
     from showme.annotate.voxel_scan import voxelize_scan
     from showme.data.sequence import open_sequence

@@ -1,5 +1,5 @@
 """Hand-object masks not from GT: the static-background model, with the per-pixel median as the
-background and with the median repaired where the hand-object stays (showme.poses.background), each
+background and with the median repaired where the hand-object stays (showme.masks.static_background), each
 without and with the GrabCut refinement, against the GT label masks (hand + object) of synthetic
 sequences; prints the mean IoU per sequence and the seconds to fit each background.
 
@@ -25,7 +25,7 @@ def iou(a: np.ndarray, b: np.ndarray) -> float:
 def main() -> None:
     from showme.data import open_dataset
     from showme.data.layout import LABEL_HAND, LABEL_OBJECT
-    from showme.poses.masks import fit_background
+    from showme.masks.background import fit_background
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("data", nargs="?", default=str(ROOT / "bench_data" / "synth_bench"))

@@ -25,7 +25,7 @@ def _pose_errors(P, G, centre):
 
 
 def test_depth_band_finds_the_nearest_cluster():
-    from showme.annotate.segment import SegmentConfig, depth_band
+    from showme.masks.depth import SegmentConfig, depth_band
 
     depth = np.full((60, 80), 1.5, np.float32)
     depth[10:30, 20:50] = 0.50 + 0.001 * np.arange(30)[None, :]  # the hand-object, 0.50-0.53 m
@@ -35,7 +35,8 @@ def test_depth_band_finds_the_nearest_cluster():
 
 
 def test_segmentation_matches_the_gt_masks(rgbd_seq, tmp_path):
-    from showme.annotate.segment import SEG_ARM, read_segmentation, segment_sequence
+    from showme.annotate.segment import segment_sequence
+    from showme.masks.depth import SEG_ARM, read_segmentation
 
     seq = open_sequence(rgbd_seq)
     res = segment_sequence(seq, tmp_path)
@@ -55,7 +56,7 @@ def test_segmentation_matches_the_gt_masks(rgbd_seq, tmp_path):
 
 
 def test_icp_tracks_from_the_gt_first_pose(rgbd_seq, tmp_path):
-    from showme.annotate.clouds import ScanModel
+    from showme.geometry.clouds import ScanModel
     from showme.annotate.segment import frame_points, segment_sequence
     from showme.annotate.track import TrackConfig, track_sequence
 
@@ -73,7 +74,7 @@ def test_icp_tracks_from_the_gt_first_pose(rgbd_seq, tmp_path):
 @pytest.mark.slow
 def test_global_registration_places_a_view_of_the_scan(rgbd_seq):
     """FPFH + RANSAC (then ICP) with no initial guess, on the scan's depth seen from a GT pose at 640x360."""
-    from showme.annotate.clouds import ScanModel
+    from showme.geometry.clouds import ScanModel
     from showme.annotate.track import TrackConfig, global_register
     from showme.geometry.camera import depth_to_points
     from showme.geometry.raycast import render_depth_labels

@@ -8,7 +8,7 @@ from showme.evaluate.rigid import evaluate_rigid
 from showme.geometry.rotations import geodesic_distance, rotvec_to_matrix
 from showme.geometry.transforms import invert, make_transform
 from showme.poses.depth_odometry import OdometryConfig, depth_odometry, loop_closures, rgbd_frame
-from showme.poses.masks import MaskSource
+from showme.masks import MaskSource
 
 
 @pytest.fixture(scope="module")

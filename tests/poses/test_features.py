@@ -205,12 +205,12 @@ def test_unknown_backend_and_setting_are_clear_errors(hand_seq, tmp_path):
         get_backend("orb")
     with pytest.raises(ShowmeError, match="unknown setting"):
         build(get_backend("xfeat"), {"top_k": 10})
-    # through sfm: refused before any frame is prepared (no work folder written)
+    # through sfm: refused before any frame is prepared (the output folder is checked, no work folder written)
     with pytest.raises(ShowmeError, match="unknown setting"):
         estimate_poses(hand_seq, "sfm", tmp_path / "q" / "p.json", {"features": "xfeat", "matcher": {"k": 1}})
     with pytest.raises(ShowmeError, match="setting 'verify_min_inlier_ratio' must be within 0-1, not 5"):
         estimate_poses(hand_seq, "sfm", tmp_path / "q" / "p.json", {"features": "xfeat", "verify_min_inlier_ratio": 5})
-    assert not (tmp_path / "q").exists()
+    assert list((tmp_path / "q").iterdir()) == []
 
 
 def test_static_multi_camera_scene_uses_no_masks_and_the_rig_backend(tmp_path, full_seq):

@@ -12,7 +12,7 @@ from showme.errors import ShowmeError
 from showme.evaluate.rigid import evaluate_rigid
 from showme.geometry.rotations import geodesic_distance
 from showme.poses.base import get_method, method_names
-from showme.poses.masks import MaskSource
+from showme.masks import MaskSource
 from showme.poses.run import estimate_poses
 
 
@@ -94,9 +94,9 @@ def test_background_masks_locate_the_hand_object(hand_seq):
 
 def test_repaired_background_gives_closer_masks_than_the_median(hand_seq):
     """Where the hand-object stays (the middle of a short clip) the median background is its own colour and
-    the masks grow a blob; the repaired background (poses/background.py) removes it: mean IoU against the
+    the masks grow a blob; the repaired background (masks/static_background.py) removes it: mean IoU against the
     GT masks 0.92 against 0.68 for the plain median on this clip (one run)."""
-    from showme.poses.masks import fit_background
+    from showme.masks.background import fit_background
 
     seq = open_sequence(hand_seq)
     scores = {}

@@ -121,3 +121,13 @@ def test_unknown_mapper_is_a_clear_error(hand_seq, tmp_path):
 
     with pytest.raises(ShowmeError, match="sfm: setting 'mapper' must be one of incremental, global, both"):
         estimate_poses(hand_seq, "sfm", tmp_path / "p.json", {"mapper": "magic"})
+
+
+def test_sfm_rejects_a_bad_static_filter_value(hand_seq, tmp_path):
+    import pytest
+
+    from showme.errors import ShowmeError
+    from showme.poses.run import estimate_poses
+
+    with pytest.raises(ShowmeError, match="static_filter"):
+        estimate_poses(hand_seq, "sfm", tmp_path / "p.json", {"static_filter": "sometimes"})

@@ -26,7 +26,6 @@ import numpy as np
 
 from showme.annotate.hand_fit import HandFitConfig
 from showme.annotate.refine import RefineConfig
-from showme.annotate.segment import SegmentConfig
 from showme.annotate.track import TrackConfig
 from showme.data import layout as L
 from showme.data.poses_file import PosesFile, read_poses, write_poses
@@ -34,6 +33,8 @@ from showme.data.sequence import Sequence, open_sequence, read_pose_matrix
 from showme.errors import ShowmeError
 from showme.geometry.transforms import invert
 from showme.log import logger
+from showme.masks.depth import SegmentConfig
+from showme.outputs import write_json
 
 STEPS = ("segment", "track", "refine", "register-hand")
 ANNOTATION_DIR = "annotation"
@@ -73,12 +74,11 @@ class AnnotationRoot:
             raise ShowmeError(f"{rel} exists and was not written by showme annotate", p,
                               "give --out DIR to annotate into another folder, or --overwrite to replace it")
         self.written.add(rel)
-        self._written_p.write_text(json.dumps(sorted(self.written), indent=0))
+        write_json(self._written_p, sorted(self.written), indent=0)
         return p
 
     def save_settings(self, step: str, settings: dict, summary: dict) -> None:
-        (self.dir / f"{step}.settings.json").write_text(json.dumps({"settings": settings, "summary": summary},
-                                                                  indent=1, default=str))
+        write_json(self.dir / f"{step}.settings.json", {"settings": settings, "summary": summary}, default=str)
 
     def write_poses(self, step: str, poses: dict, info: dict) -> Path:
         """``annotation/<step>.json`` and the release's ``icp_res/`` from ``cam_from_obj`` per frame."""
@@ -134,7 +134,8 @@ def _init_pose(path: str | None) -> np.ndarray | None:
 
 
 def run_segment(seq: Sequence, root: AnnotationRoot, cfg: AnnotateConfig) -> dict:
-    from showme.annotate.segment import SEG_DIR, segment_sequence
+    from showme.annotate.segment import segment_sequence
+    from showme.masks.depth import SEG_DIR
 
     root.claim(SEG_DIR)
     t0 = time.time()
@@ -146,8 +147,9 @@ def run_segment(seq: Sequence, root: AnnotationRoot, cfg: AnnotateConfig) -> dic
 
 
 def run_track(seq: Sequence, root: AnnotationRoot, cfg: AnnotateConfig) -> dict:
-    from showme.annotate.clouds import ScanModel
-    from showme.annotate.segment import SEG_DIR, frame_points
+    from showme.geometry.clouds import ScanModel
+    from showme.annotate.segment import frame_points
+    from showme.masks.depth import SEG_DIR
     from showme.annotate.track import track_sequence
 
     if not (root.path / SEG_DIR).is_dir():
@@ -169,7 +171,7 @@ def run_track(seq: Sequence, root: AnnotationRoot, cfg: AnnotateConfig) -> dict:
 
 def run_refine(seq: Sequence, root: AnnotationRoot, cfg: AnnotateConfig) -> dict:
     from showme.annotate.refine import refine_poses
-    from showme.annotate.segment import read_segmentation
+    from showme.masks.depth import read_segmentation
     from showme.annotate.voxel_scan import voxelize_scan
 
     track_p = root.dir / "track.json"
@@ -217,7 +219,7 @@ def detected_keypoints(seq: Sequence, root_path: Path, poses: dict, frames: int 
     """The hand's 21 keypoints in the scan frame from the detector: on up to ``frames`` frames spread
     over the sequence, each 2-D keypoint lifted with the depth there (plus ``behind_m``: a joint lies
     under the skin), moved into the scan frame with the frame's pose; the per-joint median over frames."""
-    from showme.annotate.segment import read_segmentation
+    from showme.masks.depth import read_segmentation
     from showme.geometry.camera import backproject
     from showme.geometry.transforms import transform_points
     from showme.poses.detector import HandDetector, mask_roi
@@ -275,9 +277,8 @@ def run_register_hand(seq: Sequence, root: AnnotationRoot, cfg: AnnotateConfig) 
     export_obj(trimesh.Trimesh(fit.vertices, fit.faces, process=False), out_p, "material_hand")
     summary = {"keypoints_from": source, "keypoint_rmse_mm": round(fit.keypoint_rmse_m * 1e3, 2),
                "surface_objective": fit.surface_loss, "seconds": round(fit.seconds, 1), "mesh": str(out_p)}
-    (root.dir / "hand_fit.json").write_text(json.dumps({**fit.params, "keypoints_init": kp.tolist(),
-                                                        "keypoints_fitted": fit.keypoints.tolist(), **summary},
-                                                       indent=1))
+    write_json(root.dir / "hand_fit.json", {**fit.params, "keypoints_init": kp.tolist(),
+                                            "keypoints_fitted": fit.keypoints.tolist(), **summary})
     root.save_settings("register-hand", asdict(cfg.hand), summary)
     return summary
 

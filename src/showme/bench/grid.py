@@ -16,7 +16,6 @@ only cells whose hash is new.
 
 from __future__ import annotations
 
-import json
 import os
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -39,7 +38,7 @@ class BenchConfig:
         sequences: sequence ids to run (``None``: all).
         poses_conf / recon_conf: per-method setting overrides, ``{method: {key: value}}``.
         estimated_masks: mask source for stage 2 from estimated poses (default ``auto``: the chain of
-            ``showme.poses.masks`` that stage 1 uses too: the sequence's own label masks, else the
+            ``showme.masks`` that stage 1 uses too: the sequence's own label masks, else the
             static-background model; ``background`` forces the latter, for masks not from GT on
             synthetic data); from GT poses stage 2 uses ``gt_masks`` (``auto`` too).
         eval_samples / eval_seed: surface samples and seed of the reconstruction scores.

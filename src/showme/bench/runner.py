@@ -10,7 +10,6 @@ redoes them; Ctrl-C stops it the same way, with a message.
 
 from __future__ import annotations
 
-import json
 import time
 from pathlib import Path
 
@@ -20,6 +19,7 @@ from showme.bench.progress import RunProgress
 from showme.bench.store import ResultsStore
 from showme.errors import ShowmeError
 from showme.log import logger
+from showme.outputs import write_json
 
 CONFIG_NAME = "bench.json"
 
@@ -63,9 +63,7 @@ def run_bench(config: BenchConfig, out: str | Path, executor: str = "local", wor
                             "texture_class": meta.get("texture_class"), "grasp_type": meta.get("grasp_type"),
                             "fingerprint": fp})
         planned.append((seq.seq_id, str(seq.path), fp))
-    tmp = out / (CONFIG_NAME + ".tmp")
-    tmp.write_text(json.dumps(config.to_json(), indent=1))
-    tmp.replace(out / CONFIG_NAME)
+    write_json(out / CONFIG_NAME, config.to_json())
     store.set_run_info("config", config.to_json())
     cells = plan_cells(config, planned)
     return run_cells(cells, store, out, executor=executor, workers=workers, address=address,

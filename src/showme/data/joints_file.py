@@ -71,12 +71,10 @@ def check_joints(arr, path: Path, where: str) -> np.ndarray:
 
 
 def write_joints(path: str | Path, jf: JointsFile) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(jf.to_json(), indent=1))
-    tmp.replace(path)
-    return path
+    """Write a joints file (atomically: a temporary file renamed into place)."""
+    from showme.outputs import write_json
+
+    return write_json(path, jf.to_json())
 
 
 def read_joints(path: str | Path, expected_sequence: str | None = None) -> JointsFile:

@@ -69,12 +69,9 @@ class PosesFile:
 
 def write_poses(path: str | Path, poses: PosesFile) -> Path:
     """Write a poses file (atomically: a temporary file renamed into place)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(poses.to_json(), indent=1))
-    tmp.replace(path)
-    return path
+    from showme.outputs import write_json
+
+    return write_json(path, poses.to_json())
 
 
 def read_poses(path: str | Path, expected_sequence: str | None = None) -> PosesFile:

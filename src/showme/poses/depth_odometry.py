@@ -45,10 +45,9 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial import cKDTree
 
-from showme.annotate.clouds import ScanModel, estimate_normals, voxel_downsample
-from showme.annotate.track import fit_stats, front_facing_pairs
 from showme.data.sequence import Sequence
 from showme.geometry.camera import depth_to_points
+from showme.geometry.clouds import ScanModel, estimate_normals, fit_stats, front_facing_pairs, voxel_downsample
 from showme.geometry.rotations import geodesic_distance, project_to_rotation, rotvec_to_matrix
 from showme.geometry.transforms import invert, make_transform
 from showme.log import logger, progress
@@ -215,7 +214,7 @@ class OdometryResult:
 def depth_odometry(seq: Sequence, masks, cfg: OdometryConfig | None = None, frames: list[str] | None = None
                    ) -> OdometryResult:
     """Register every frame of ``seq`` with depth to its keyframe (module docstring). ``masks`` is a
-    callable ``frame id -> HxW bool or None`` (a :class:`~showme.poses.masks.MaskSource`)."""
+    callable ``frame id -> HxW bool or None`` (a :class:`~showme.masks.MaskSource`)."""
     cfg = cfg or OdometryConfig()
     frames = frames or seq.frame_ids
     links: dict[str, tuple[str, np.ndarray, float] | None] = {f: None for f in frames}

@@ -35,9 +35,10 @@ from showme.geometry.procrustes import umeyama
 from showme.geometry.transforms import make_transform, transform_points
 from showme.hashing import settings_digest
 from showme.log import logger, progress
+from showme.outputs import write_text
 from showme.poses.base import PoseMethod, register
 from showme.poses.detector import HandDetector, mask_roi
-from showme.poses.masks import MaskName, MaskSource
+from showme.masks import MaskName, MaskSource
 from showme.poses.smoothing import smooth_poses
 from showme.settings import Settings, setting
 
@@ -90,9 +91,8 @@ def detect_sequence(seq: Sequence, conf: DetectionSettings, work_dir: Path | Non
             d = det.detect(seq.rgb(fid), roi=roi, crop_size=conf.crop_size)
             out[fid] = None if d is None else {"px": d.keypoints_px, "world": d.keypoints_world, "score": d.score}
     if cache is not None:
-        cache.parent.mkdir(parents=True, exist_ok=True)
-        cache.write_text(json.dumps({f: (None if d is None else {"px": d["px"].tolist(), "world": d["world"].tolist(),
-                                                                  "score": d["score"]}) for f, d in out.items()}))
+        write_text(cache, json.dumps({f: (None if d is None else {"px": d["px"].tolist(), "world": d["world"].tolist(),
+                                                                   "score": d["score"]}) for f, d in out.items()}))
     return out
 
 

@@ -64,9 +64,10 @@ from showme.geometry.transforms import camera_center, make_sim3, make_transform
 from showme.hashing import settings_digest
 from showme.log import logger
 from showme.errors import ShowmeError
+from showme.outputs import atomic_output
 from showme.poses.base import PoseMethod, register
 from showme.poses.depth_odometry import OdometryConfig, depth_odometry, load_odometry, save_odometry
-from showme.poses.masks import MaskName, MaskSource
+from showme.masks import MaskName, MaskSource
 from showme.poses.joint_ba import JointBAConfig, Observations, joint_bundle_adjust
 from showme.poses.sfm import VIDEO_SFM, SfmSettings, load_tracks
 from showme.poses.smoothing import smooth_poses
@@ -320,8 +321,8 @@ class Hybrid(PoseMethod):
                 logger.warning("%s: unreadable odometry cache %s (%s); computing it again", seq.seq_id, cache, e)
         odo = depth_odometry(seq, MaskSource(seq, c.masks, c.sleeve_rgb), cfg)
         if cache is not None:
-            cache.parent.mkdir(parents=True, exist_ok=True)
-            save_odometry(cache, odo)
+            with atomic_output(cache) as tmp:
+                save_odometry(tmp, odo)
         return odo
 
     def _place_models(self, models, reference, centres, depth_scales, backbone_free: bool):

@@ -2,7 +2,8 @@
 
 Writes the poses file (``showme.poses`` JSON) and, for the hand methods, the detector's keypoints as a
 joints file beside it (``<poses file stem>.joints.json``). A poses file that already exists with the
-same method and settings is reused.
+same method and settings (and, for the hand methods, its joints file) is reused; both are written
+atomically (:mod:`showme.outputs`), after a check that the folder can be written.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from showme.data.poses_file import PosesFile, read_poses, write_poses
 from showme.data.sequence import Sequence, open_sequence
 from showme.errors import ShowmeError
 from showme.log import logger
+from showme.outputs import check_writable
 from showme.poses.base import get_method
 
 
@@ -31,10 +33,13 @@ def estimate_poses(sequence: str | Path | Sequence, method: str, out: str | Path
     m = get_method(method, conf, preset)
     out = Path(out) if out is not None else default_output(seq, m.label)
     settings = {"method": m.name, **m.conf.to_dict()}
+    check_writable(out.parent)
+    joints = out.with_name(out.stem + ".joints.json")
     if out.is_file() and not force:
         try:
             old = read_poses(out, expected_sequence=seq.seq_id)
-            if old.method == m.name and _same(old.settings, settings):
+            has_joints = joints.is_file() or not hasattr(m, "joints_file")
+            if old.method == m.name and _same(old.settings, settings) and has_joints:
                 logger.info("%s: reusing %s (same settings)", seq.seq_id, out)
                 return old, out
         except ShowmeError:
@@ -47,7 +52,7 @@ def estimate_poses(sequence: str | Path | Sequence, method: str, out: str | Path
     pf.settings = settings
     write_poses(out, pf)
     if hasattr(m, "joints_file"):
-        write_joints(out.with_name(out.stem + ".joints.json"), m.joints_file(seq, out.parent))
+        write_joints(joints, m.joints_file(seq, out.parent))
     return pf, out
 
 

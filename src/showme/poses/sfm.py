@@ -3,7 +3,7 @@
 - images are contrast-normalised (CLAHE on the lightness) so that dark, low-contrast frames still
   give features; SIFT runs only inside the hand-object masks (pycolmap's ``mask_path``), dilated a
   little; with masks from the static-background model (``static_filter: auto``; ``true`` forces it),
-  only the mask pixels that move are kept (:mod:`showme.poses.moving`): static background inside an
+  only the mask pixels that move are kept (:mod:`showme.masks.moving`): static background inside an
   estimated mask would pull the poses towards the camera's own (null) motion;
 - one shared pinhole camera with the known intrinsics, fixed (one camera per frame when the sequence
   has per-frame intrinsics);
@@ -44,8 +44,8 @@ from showme.log import logger, progress
 from showme.poses.base import PoseMethod, register
 from showme.poses.features.backends import build as build_backend
 from showme.poses.features.backends import BACKENDS, get_backend
-from showme.poses.masks import MaskName, MaskSource
-from showme.poses.moving import moving_mask
+from showme.masks import MaskName, MaskSource
+from showme.masks.moving import moving_mask
 from showme.settings import Settings, setting
 
 #: the feature backend of ``sfm`` unless told otherwise (:data:`showme.poses.features.backends.BACKENDS`,
@@ -77,7 +77,7 @@ def is_static_rig(seq: Sequence) -> bool:
 def sfm_mask_source(seq: Sequence, masks: str) -> str:
     """The mask source ``sfm`` uses: ``auto`` on a static multi-camera scene (:func:`is_static_rig`) is
     ``none``, since nothing moves there to segment; otherwise the source asked for
-    (:class:`~showme.poses.masks.MaskSource` resolves ``auto``)."""
+    (:class:`~showme.masks.MaskSource` resolves ``auto``)."""
     if masks == "auto" and is_static_rig(seq):
         return "none"
     return masks

@@ -3,7 +3,9 @@
 Writes the mesh (PLY, frame and units of the poses), its settings beside it
 (``<mesh stem>.json``: method, settings, poses file, mask source, views used,
 timing, method info) and, for methods that refine the cameras, the refined
-poses (``<mesh stem>.poses.json``). A mesh whose settings file matches is reused.
+poses (``<mesh stem>.poses.json``). Every file is written atomically (:mod:`showme.outputs`) and the
+settings file last, with the mesh's size and digest: a mesh is reused when its settings match and the
+file on disk is the one recorded (a partial or changed file is computed again, with a warning).
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from showme.data.poses_file import PosesFile, read_poses, write_poses
 from showme.data.sequence import Sequence, open_sequence
 from showme.errors import ShowmeError
 from showme.log import logger
+from showme.outputs import atomic_output, check_writable, file_record, matches_record, write_json
 from showme.recon.base import ReconResult, get_method
 from showme.recon.views import load_views
 
@@ -55,10 +58,12 @@ def reconstruct(sequence: str | Path | Sequence, poses: str | Path | PosesFile, 
     settings = {"method": m.name, "conf": m.conf.to_dict(), "poses_method": poses.method,
                 "poses_settings": poses.settings, "masks": masks, "max_views": max_views}
     sp = settings_path(out)
+    check_writable(out.parent)
     if out.is_file() and sp.is_file() and not force:
         try:
             old = json.loads(sp.read_text())
-            if _same(old.get("settings"), settings):
+            if _same(old.get("settings"), settings) and matches_record(out, old.get("mesh_file")) and \
+                    (old.get("refined_poses") is None or Path(old["refined_poses"]).is_file()):
                 logger.info("%s: reusing %s (same settings)", seq.seq_id, out)
                 return None, out
         except (json.JSONDecodeError, UnicodeDecodeError):
@@ -71,8 +76,8 @@ def reconstruct(sequence: str | Path | Sequence, poses: str | Path | PosesFile, 
     if len(result.mesh.faces) == 0:
         raise ShowmeError(f"method '{m.name}' produced an empty mesh", out,
                           "check the poses and masks (`showme evaluate poses`), or lower --alpha for vh")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    result.mesh.export(str(out))
+    with atomic_output(out) as tmp:
+        result.mesh.export(str(tmp))
     record = {"format": "showme.recon", "version": 1, "sequence": seq.seq_id, "settings": settings,
               "poses_file": None if poses_path is None else str(poses_path),
               "mask_source": views.mask_source, "views": len(views),
@@ -85,7 +90,9 @@ def reconstruct(sequence: str | Path | Sequence, poses: str | Path | PosesFile, 
                             {"input_method": poses.method})
         write_poses(refined_poses_path(out), refined)
         record["refined_poses"] = str(refined_poses_path(out))
-    sp.write_text(json.dumps(record, indent=1, default=str))
+    # the record that marks the mesh reusable: written last, with the mesh's size and digest
+    record["mesh_file"] = file_record(out)
+    write_json(sp, record, default=str)
     logger.info("%s: %s mesh with %d faces -> %s (%.1f s)", seq.seq_id, m.name, len(result.mesh.faces), out, seconds)
     return result, out
 

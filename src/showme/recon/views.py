@@ -87,7 +87,7 @@ def load_views(seq: Sequence, poses: PosesFile, masks: str = "auto", with_rgb: b
     Raises:
         ShowmeError: no frame has a pose, or every mask is empty.
     """
-    from showme.poses.masks import MaskSource
+    from showme.masks import MaskSource
 
     frames = [f for f in seq.frame_ids if poses.poses.get(f) is not None]
     no_pose = [f for f in seq.frame_ids if poses.poses.get(f) is None]

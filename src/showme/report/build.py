@@ -14,6 +14,7 @@ from pathlib import Path
 from showme.bench.store import open_store
 from showme.errors import ShowmeError
 from showme.log import logger
+from showme.outputs import write_text
 from showme.report import formats
 from showme.report.tables import Table, all_tables, recon_groups
 
@@ -143,19 +144,19 @@ def write_report(run_dir: str | Path, fmts: list[str] | str = "html", out: str |
     if "md" in fmts:
         text = "# showme benchmark report\n\n" + "\n".join(formats.to_markdown(t) for t in tables)
         text += "\n" + "\n".join(f"![{p.stem}]({p.relative_to(report_dir)})" for p in figs["summary"]) + "\n"
-        (report_dir / "report.md").write_text(text)
+        write_text(report_dir / "report.md", text)
         written["md"] = report_dir / "report.md"
     if "latex" in fmts:
-        (report_dir / "tables.tex").write_text("% needs \\usepackage{booktabs}\n" +
-                                               "\n".join(formats.to_latex(t) for t in tables))
+        write_text(report_dir / "tables.tex", "% needs \\usepackage{booktabs}\n" +
+                   "\n".join(formats.to_latex(t) for t in tables))
         written["latex"] = report_dir / "tables.tex"
     if "csv" in fmts:
         d = report_dir / "csv"
         d.mkdir(exist_ok=True)
         for t in tables:
-            (d / f"{t.key}.csv").write_text(formats.to_csv(t))
+            write_text(d / f"{t.key}.csv", formats.to_csv(t))
         written["csv"] = d
     if "html" in fmts:
-        (report_dir / "index.html").write_text(_html(run_dir, tables, figs, info, report_dir))
+        write_text(report_dir / "index.html", _html(run_dir, tables, figs, info, report_dir))
         written["html"] = report_dir / "index.html"
     return written

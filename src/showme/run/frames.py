@@ -9,13 +9,13 @@ written as ``rgb/NNNNNN.png`` with a ``frames.json`` that records, for each, the
 
 from __future__ import annotations
 
-import json
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 
 from showme.errors import ShowmeError
+from showme.outputs import write_json
 
 VIDEO_SUFFIXES = (".mp4", ".mov", ".avi", ".mkv", ".webm", ".m4v")
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
@@ -150,5 +150,5 @@ def import_frames(source: Path, seq_dir: Path, config: ImportConfig) -> dict:
         writer.write_rgb(fid, rgb)
         record["frames"][fid] = {"input_index": index, "sharpness": round(s, 2)}
         n += 1
-    (seq_dir / "import.json").write_text(json.dumps(record, indent=1))
+    write_json(seq_dir / "import.json", record)
     return record

@@ -8,6 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
+from showme.outputs import write_text
+
 
 def _mask_overlay(rgb: np.ndarray, mask: np.ndarray | None) -> np.ndarray:
     out = rgb.astype(np.float32)
@@ -66,7 +68,7 @@ def write_page(out: Path, seq, poses_path: Path, record: dict) -> Path:
     body = "".join(f"<figure><img src='figures/{html.escape(n)}' alt='{html.escape(n)}'><figcaption>"
                    f"{html.escape(c)}</figcaption></figure>" for n, c in images)
     page = out / "index.html"
-    page.write_text(
+    write_text(page,
         "<!doctype html><html><head><meta charset='utf-8'><title>showme run</title><style>"
         "body{font-family:system-ui,sans-serif;margin:2em;max-width:1500px}img{max-width:100%;border:1px solid #ddd}"
         "table{border-collapse:collapse}td,th{border:1px solid #bbb;padding:3px 8px;font-size:13px;text-align:left}"

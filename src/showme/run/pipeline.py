@@ -6,7 +6,7 @@ unchanged (so an interrupted run picks up where it stopped):
 1. ``import``: the frames into the SHOWMe layout (``OUT/sequence/``, :mod:`showme.run.frames`); a
    sequence folder in the layout is used in place.
 2. ``masks``: the sequence's own when it has them, else the static-background model minus the
-   sleeve colour (:mod:`showme.poses.masks`), written as ``masks/`` (hand and object as one label).
+   sleeve colour (:mod:`showme.masks`), written as ``masks/`` (hand and object as one label).
    A short check that a hand is seen at all comes first.
 3. ``intrinsics``: the ones given (``--fx --fy --cx --cy`` or ``--intrinsics FILE``), else a default
    from the image size (a 70° horizontal field of view, the principal point at the centre), refined
@@ -31,7 +31,6 @@ import numpy as np
 
 from showme.errors import ShowmeError
 from showme.hashing import settings_digest
-from showme.log import logger
 
 DEFAULT_HFOV_DEG = 70.0
 # SfM's free focal length replaces the default only within this factor of it
@@ -97,9 +96,9 @@ class RunRecord:
         self.save()
 
     def save(self) -> None:
-        tmp = self.path.with_suffix(".tmp")
-        tmp.write_text(json.dumps(self.data, indent=1, default=str))
-        tmp.replace(self.path)
+        from showme.outputs import write_json
+
+        write_json(self.path, self.data, default=str)
 
 
 def default_intrinsics(width: int, height: int, hfov_deg: float = DEFAULT_HFOV_DEG):
@@ -203,7 +202,7 @@ def _masks(seq, config: RunConfig, rec: RunRecord, key: str):
     from showme.data.layout import LABEL_OBJECT
     from showme.data.sequence import open_sequence
     from showme.data.writer import SequenceWriter
-    from showme.poses.masks import MaskSource
+    from showme.masks import MaskSource
 
     own = rec.stage("import").get("kind") == "sequence" and seq.has_masks
     key = stage_key(key, sleeve_rgb=config.sleeve_rgb, own=own)
@@ -231,8 +230,7 @@ def _masks(seq, config: RunConfig, rec: RunRecord, key: str):
         m = src(fid)
         areas.append(float(m.mean()))
         w.write_mask(fid, (m * LABEL_OBJECT).astype(np.uint8))
-    sleeve = None if src._bg.sleeve_rgb is None else [float(x) for x in src._bg.sleeve_rgb]
-    rec.done("masks", key=key, source="static-background model minus the sleeve colour", sleeve_rgb=sleeve,
+    rec.done("masks", key=key, source="static-background model minus the sleeve colour", sleeve_rgb=src.sleeve_rgb,
              hand_check=found, mean_area=round(float(np.mean(areas)), 4), empty=int(sum(a == 0 for a in areas)),
              seconds=round(time.time() - t0, 2))
     return open_sequence(seq.path), key
@@ -312,7 +310,7 @@ def video_method(name: str, registry) -> str:
 
 
 def _sfm_settings(method: str, conf: dict, estimated_masks: bool) -> dict:
-    """``conf`` with the static-pixel filter of :mod:`showme.poses.moving` on when the masks are the
+    """``conf`` with the static-pixel filter of :mod:`showme.masks.moving` on when the masks are the
     static-background model's, where the user did not set it: the masks the run writes are the sequence's
     own to ``sfm``, which cannot tell that they are estimated. Methods that run ``sfm`` inside (the
     hybrids) take it in their ``sfm`` settings."""

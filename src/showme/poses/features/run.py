@@ -15,6 +15,7 @@ import numpy as np
 
 from showme.hashing import settings_digest
 from showme.log import logger, progress
+from showme.outputs import atomic_output
 from showme.poses.features.base import Extractor, Features, Matcher, inside_mask
 
 
@@ -102,9 +103,8 @@ def extract_features(extractor: Extractor, img_dir: Path, mask_dir: Path | None,
                 f = None
         if f is None:
             f = extract_in_mask(extractor, _read_rgb(img), _read_mask(mask_path) if mask_path else None, max_num)
-            tmp = path.with_suffix(".tmp.npz")
-            f.save(tmp)
-            tmp.replace(path)
+            with atomic_output(path) as tmp:
+                f.save(tmp)
             computed += 1
         out.append(f)
     logger.info("%s features: %d frames extracted, %d from the cache", extractor.name, computed, len(names) - computed)
@@ -131,8 +131,6 @@ def match_features(matcher: Matcher, features: list[Features], names: list[str],
     matches = {}
     for k, l in progress(pairs, f"{matcher.name} matching, {len(pairs)} pairs"):
         matches[(k, l)] = matcher.match(features[k], features[l])
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".tmp.npz")
-    np.savez(tmp, **{f"{k}_{l}": m for (k, l), m in matches.items()})
-    tmp.replace(path)
+    with atomic_output(path) as tmp:
+        np.savez(tmp, **{f"{k}_{l}": m for (k, l), m in matches.items()})
     return matches

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from showme.poses.background import colour_modes, static_background
+from showme.masks.static_background import colour_modes, static_background
 
 
 def test_colour_modes_finds_both_clusters_and_their_supports():

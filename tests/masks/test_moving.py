@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from showme.poses.moving import moving_mask
+from showme.masks.moving import moving_mask
 
 
 def _video(frames=20, h=60, w=120, shift=3, pause=()):
@@ -63,13 +63,3 @@ def test_a_pause_keeps_the_mask():
 def test_an_empty_mask_stays_empty():
     grey, _ = _video(frames=5)
     assert not moving_mask(grey, 2, np.zeros(grey.shape[1:], bool)).any()
-
-
-def test_sfm_rejects_a_bad_static_filter_value(hand_seq, tmp_path):
-    import pytest
-
-    from showme.errors import ShowmeError
-    from showme.poses.run import estimate_poses
-
-    with pytest.raises(ShowmeError, match="static_filter"):
-        estimate_poses(hand_seq, "sfm", tmp_path / "p.json", {"static_filter": "sometimes"})

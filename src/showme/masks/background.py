@@ -1,39 +1,23 @@
-"""Hand-object masks for stage 1 and 2, by the first source that applies.
+"""The static-background model of a fixed-camera video: the per-pixel background (the median, repaired
+where the hand-object covers a pixel in many frames: :mod:`showme.masks.static_background`), the
+sleeve colour, and per frame the difference mask refined by GrabCut.
 
-1. ``sequence``: the sequence's own label masks (hand 1 + object 2; the arm is left out);
-2. ``background``: a static-background model: the camera does not move, so the per-pixel median
-   of a subset of frames is the background, repaired where the hand-object covers a pixel in many
-   of them (:mod:`showme.poses.background`); a pixel is foreground when its colour is far from it,
-   minus the sleeve (pixels near the sleeve colour, given or estimated as the dominant colour of
-   the foreground where it meets the image border), cleaned by a morphological opening, keeping
-   the largest connected component; then refined per frame by GrabCut around it (the difference
-   mask as probable foreground, its eroded core as sure foreground, a band around it as probable
-   background, the rest as sure background). Mean IoU against the GT masks of the 12 bench sequences
-   (``benchmarks/bench_masks.py``): 0.737 with the plain median, 0.880 with the repaired one;
-3. ``gt`` (only when asked): rendered from the GT scan with the GT poses (a real user has no scan);
-``none`` (only when asked) uses every pixel (a static multi-camera scene, where nothing moves).
-
-Between 1 and 2, ``depth``: the annotation pipeline's segmentation (:mod:`showme.annotate.segment`),
-read from the sequence's ``seg/`` folder when ``showme annotate segment`` wrote one, else computed per
-frame from the depth (the release's ``SHOWMe_depth`` tree included).
+A pixel is foreground when its colour is far from the background, minus the sleeve (pixels near the
+sleeve colour, given or estimated as the dominant colour of the foreground where it meets the image
+border), cleaned by a morphological opening, keeping the largest connected component; then refined
+per frame by GrabCut around it (the difference mask as probable foreground, its eroded core as sure
+foreground, a band around it as probable background, the rest as sure background).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Literal, get_args
 
 import numpy as np
 
-from showme.data.layout import LABEL_HAND, LABEL_OBJECT
 from showme.data.sequence import Sequence
 from showme.errors import ShowmeError
-from showme.log import logger
-
-#: a mask setting: ``auto`` (the sequence's own masks, else its depth segmentation, else the
-#: static-background model) or one source by name
-MaskName = Literal["auto", "sequence", "depth", "background", "gt", "none"]
-MASK_SOURCES = get_args(MaskName)
+from showme.masks.components import largest_component
 
 
 @dataclass
@@ -73,16 +57,6 @@ class BackgroundModel:
             fg &= not_sleeve
         fg = cv2.morphologyEx(fg.astype(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
         return largest_component(fg > 0)
-
-
-def largest_component(mask: np.ndarray) -> np.ndarray:
-    """The largest 8-connected component of a boolean ``HxW`` mask (all False when empty)."""
-    import cv2
-
-    n, lab, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
-    if n <= 1:
-        return np.zeros(mask.shape, bool)
-    return lab == 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
 
 
 def grabcut_refine(rgb: np.ndarray, mask: np.ndarray, band: int = 25, iterations: int = 3) -> np.ndarray:
@@ -127,7 +101,7 @@ def fit_background(seq: Sequence, samples: int = 60, sleeve_rgb=None, estimator:
     """The background model of ``seq`` from ``samples`` evenly spaced frames.
 
     ``estimator``: ``modes`` (the median, repaired where the hand-object covers a pixel in many frames:
-    :func:`showme.poses.background.static_background`) or ``median`` (the per-pixel median alone).
+    :func:`showme.masks.static_background.static_background`) or ``median`` (the per-pixel median alone).
     """
     if estimator not in BACKGROUND_ESTIMATORS:
         raise ShowmeError(f"unknown background estimator '{estimator}'", None,
@@ -140,7 +114,7 @@ def fit_background(seq: Sequence, samples: int = 60, sleeve_rgb=None, estimator:
     stack = np.stack([seq.rgb(f) for f in pick]).astype(np.float32)
     threshold = BackgroundModel.threshold
     if estimator == "modes":  # the median, repaired (static_background takes the median itself)
-        from showme.poses.background import static_background
+        from showme.masks.static_background import static_background
 
         bg, unknown, info = static_background(stack, threshold)
     else:
@@ -168,61 +142,3 @@ def estimate_sleeve_color(frames: np.ndarray, bg: np.ndarray, threshold: float) 
     if not cols:
         return None
     return np.median(np.concatenate(cols), axis=0).astype(np.float32)
-
-
-class MaskSource:
-    """Hand-object masks of one sequence from the chosen source (``auto``: the first that applies)."""
-
-    def __init__(self, seq: Sequence, source: str = "auto", sleeve_rgb=None):
-        if source not in MASK_SOURCES:
-            raise ShowmeError(f"unknown mask source '{source}'", None, f"use one of {', '.join(MASK_SOURCES)}")
-        self.seq = seq
-        if source == "auto":
-            source = "sequence" if seq.has_masks else "depth" if (seq.has_depth or (seq.path / "seg").is_dir()) \
-                else "background"
-        if source == "depth" and not (seq.has_depth or (seq.path / "seg").is_dir()):
-            raise ShowmeError("the sequence has no depth and no seg/ folder", seq.path,
-                              "give the depth (or --depth-root), or use --masks background")
-        if source == "sequence" and not seq.has_masks:
-            raise ShowmeError("the sequence has no masks/ folder", seq.path, "use --masks background or gt")
-        self.source = source
-        self._bg = fit_background(seq, sleeve_rgb=sleeve_rgb) if source == "background" else None
-        self._gt = None
-        self._depth = None
-        if source == "depth":
-            from showme.annotate.segment import SegmentConfig, SleeveModel, estimate_sleeve_from_depth
-
-            cfg = SegmentConfig()
-            sleeve = None
-            if not (seq.path / "seg").is_dir():
-                sleeve = SleeveModel.from_rgb(sleeve_rgb) if sleeve_rgb is not None else \
-                    estimate_sleeve_from_depth(seq, seq.frame_ids, cfg)
-            self._depth = (cfg, sleeve)
-        if source == "gt":
-            self._gt = (seq.ho_mesh().mesh, seq.obj_mesh().mesh if seq.has_mesh("obj") else None)
-        logger.info("%s: hand-object masks from %s", seq.seq_id, source)
-
-    def __call__(self, fid: str) -> np.ndarray | None:
-        """``HxW`` bool hand-object mask of frame ``fid`` (``None`` when the source has none for it)."""
-        if self.source == "sequence":
-            m = self.seq.mask(fid)
-            return None if m is None else np.isin(m, (LABEL_HAND, LABEL_OBJECT))
-        if self.source == "background":
-            return self._bg.mask(self.seq.rgb(fid))
-        if self.source == "depth":
-            from showme.annotate.segment import SEG_HAND_OBJECT, read_segmentation, segment_frame
-
-            if (self.seq.path / "seg").is_dir():
-                return read_segmentation(self.seq.path, fid)
-            depth = self.seq.depth(fid)
-            if depth is None:
-                return None
-            labels, _, _ = segment_frame(self.seq.rgb(fid), depth, *self._depth)
-            return labels == SEG_HAND_OBJECT
-        if self.source == "none":
-            return None
-        from showme.data.masks import render_frame_labels
-
-        if self.seq.gt_pose(fid) is None:
-            return None
-        return render_frame_labels(self.seq, fid, *self._gt) > 0

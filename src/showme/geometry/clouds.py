@@ -1,5 +1,6 @@
-"""Point-cloud helpers of the annotation pipeline: voxel down-sampling, PCA normals, the scan as a
-nearest-point model."""
+"""Point-cloud helpers: voxel down-sampling, PCA normals, a scan as a nearest-point model, and how well
+a camera-frame cloud fits it (front-facing nearest-point pairs; used by the annotation's ICP tracker
+and the RGB-D odometry)."""
 
 from __future__ import annotations
 
@@ -62,3 +63,37 @@ class ScanModel:
     @property
     def centre(self) -> np.ndarray:
         return 0.5 * (self.points.max(0) + self.points.min(0))
+
+
+@dataclass
+class FitStats:
+    """How well a frame cloud fits the scan: ``inliers`` fraction of frame points within
+    ``final_radius_m`` (front-facing), their ``rmse_m``, and the number of ``points`` used."""
+
+    inliers: float
+    rmse_m: float
+    points: int
+
+    def to_json(self) -> dict:
+        return {"inliers": round(self.inliers, 4), "rmse_mm": round(self.rmse_m * 1e3, 3), "points": self.points}
+
+
+def front_facing_pairs(model: ScanModel, X_cam: np.ndarray, obj_from_cam: np.ndarray, radius: float):
+    """Frame points moved into the scan frame, their nearest scan points and normals, for the pairs
+    within ``radius`` whose scan normal faces the camera."""
+    Y = X_cam @ obj_from_cam[:3, :3].T + obj_from_cam[:3, 3]
+    d, j = model.tree.query(Y, distance_upper_bound=radius, workers=-1)
+    ok = np.isfinite(d)
+    j = np.where(ok, j, 0)
+    q, n = model.points[j], model.normals[j]
+    centre = obj_from_cam[:3, 3]
+    ok &= np.einsum("ni,ni->n", n, centre - q) > 0
+    return Y[ok], q[ok], n[ok], ok
+
+
+def fit_stats(model: ScanModel, X_cam: np.ndarray, obj_from_cam: np.ndarray, radius: float) -> FitStats:
+    Y, q, n, ok = front_facing_pairs(model, X_cam, obj_from_cam, radius)
+    if not ok.any():
+        return FitStats(0.0, float("inf"), len(X_cam))
+    r = np.einsum("ni,ni->n", n, Y - q)
+    return FitStats(float(ok.mean()), float(np.sqrt(np.mean(r**2))), len(X_cam))

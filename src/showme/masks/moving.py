@@ -1,6 +1,6 @@
 """Which pixels of a hand-object mask move: a static-camera test that keeps SfM off the background.
 
-An estimated mask (the static-background model, :mod:`showme.poses.masks`) also covers background
+An estimated mask (the static-background model, :mod:`showme.masks`) also covers background
 where the hand-object hides it in most frames. SIFT features there are static: they agree with an
 identity motion of the camera, not with the object's, and pull SfM's poses towards it (``showme run``
 on ``benchmarks/bench_run.py``'s video: 51.95 degrees of rotation error with them and COLMAP's mapper

@@ -1,0 +1,183 @@
+"""Mask sources by name, and the chain ``auto`` follows: :class:`MaskSource`.
+
+Each source is a small class registered under its name (:data:`SOURCES`): ``sequence``, ``depth``,
+``background``, ``gt``, ``none``; ``auto`` is the first of :data:`AUTO_CHAIN` whose ``available``
+says yes for the sequence.
+"""
+
+from __future__ import annotations
+
+from typing import Literal, get_args
+
+import numpy as np
+
+from showme.data.layout import LABEL_HAND, LABEL_OBJECT
+from showme.data.sequence import Sequence
+from showme.errors import ShowmeError
+from showme.log import logger
+
+#: a mask setting: ``auto`` (the sequence's own masks, else its depth segmentation, else the
+#: static-background model) or one source by name
+MaskName = Literal["auto", "sequence", "depth", "background", "gt", "none"]
+MASK_SOURCES = get_args(MaskName)
+
+
+class Source:
+    """One way to get a sequence's hand-object masks: ``name``, whether a sequence has what it needs
+    (:meth:`available`, with :attr:`needs` the fix when not), and the mask of a frame."""
+
+    name = ""
+    needs = ""
+
+    def __init__(self, seq: Sequence, sleeve_rgb=None):
+        self.seq = seq
+
+    @staticmethod
+    def available(seq: Sequence) -> bool:
+        return True
+
+    def __call__(self, fid: str) -> np.ndarray | None:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    @property
+    def sleeve_rgb(self) -> list[float] | None:
+        """The sleeve colour (R, G, B) the source removed, when it has one."""
+        return None
+
+
+SOURCES: dict[str, type[Source]] = {}
+AUTO_CHAIN = ("sequence", "depth", "background")
+
+
+def register(cls: type[Source]) -> type[Source]:
+    SOURCES[cls.name] = cls
+    return cls
+
+
+@register
+class SequenceMasks(Source):
+    """The sequence's own label masks (hand 1 + object 2; the arm is left out)."""
+
+    name = "sequence"
+    needs = "the sequence has no masks/ folder; use --masks background or gt"
+
+    @staticmethod
+    def available(seq: Sequence) -> bool:
+        return seq.has_masks
+
+    def __call__(self, fid):
+        m = self.seq.mask(fid)
+        return None if m is None else np.isin(m, (LABEL_HAND, LABEL_OBJECT))
+
+
+@register
+class DepthMasks(Source):
+    """The depth segmentation (:mod:`showme.masks.depth`): ``seg/`` when ``showme annotate segment`` wrote
+    it, else per frame from the depth."""
+
+    name = "depth"
+    needs = "the sequence has no depth and no seg/ folder; give the depth (or --depth-root), or use --masks background"
+
+    @staticmethod
+    def available(seq: Sequence) -> bool:
+        return seq.has_depth or (seq.path / "seg").is_dir()
+
+    def __init__(self, seq, sleeve_rgb=None):
+        from showme.masks.depth import SegmentConfig, SleeveModel, estimate_sleeve_from_depth
+
+        super().__init__(seq)
+        self.cfg, self.sleeve = SegmentConfig(), None
+        if not (seq.path / "seg").is_dir():
+            self.sleeve = SleeveModel.from_rgb(sleeve_rgb) if sleeve_rgb is not None else \
+                estimate_sleeve_from_depth(seq, seq.frame_ids, self.cfg)
+
+    def __call__(self, fid):
+        from showme.masks.depth import SEG_HAND_OBJECT, read_segmentation, segment_frame
+
+        if (self.seq.path / "seg").is_dir():
+            return read_segmentation(self.seq.path, fid)
+        depth = self.seq.depth(fid)
+        if depth is None:
+            return None
+        labels, _, _ = segment_frame(self.seq.rgb(fid), depth, self.cfg, self.sleeve)
+        return labels == SEG_HAND_OBJECT
+
+    @property
+    def sleeve_rgb(self):
+        return None if self.sleeve is None else [float(x) for x in self.sleeve.rgb]
+
+
+@register
+class BackgroundMasks(Source):
+    """The static-background model (:mod:`showme.masks.background`)."""
+
+    name = "background"
+
+    def __init__(self, seq, sleeve_rgb=None):
+        from showme.masks.background import fit_background
+
+        super().__init__(seq)
+        self.model = fit_background(seq, sleeve_rgb=sleeve_rgb)
+
+    def __call__(self, fid):
+        return self.model.mask(self.seq.rgb(fid))
+
+    @property
+    def sleeve_rgb(self):
+        s = self.model.sleeve_rgb
+        return None if s is None else [float(x) for x in s]
+
+
+@register
+class GtMasks(Source):
+    """Rendered from the GT scan with the GT poses (only when asked: a real user has no scan)."""
+
+    name = "gt"
+
+    def __init__(self, seq, sleeve_rgb=None):
+        super().__init__(seq)
+        self.meshes = (seq.ho_mesh().mesh, seq.obj_mesh().mesh if seq.has_mesh("obj") else None)
+
+    def __call__(self, fid):
+        from showme.data.masks import render_frame_labels
+
+        if self.seq.gt_pose(fid) is None:
+            return None
+        return render_frame_labels(self.seq, fid, *self.meshes) > 0
+
+
+@register
+class NoMasks(Source):
+    """Every pixel (a static multi-camera scene, where nothing moves): no mask for any frame."""
+
+    name = "none"
+
+    def __call__(self, fid):
+        return None
+
+
+class MaskSource:
+    """Hand-object masks of one sequence from the chosen source (``auto``: the first of
+    :data:`AUTO_CHAIN` that applies); ``source`` is the name of the one used."""
+
+    def __init__(self, seq: Sequence, source: str = "auto", sleeve_rgb=None):
+        if source not in MASK_SOURCES:
+            raise ShowmeError(f"unknown mask source '{source}'", None, f"use one of {', '.join(MASK_SOURCES)}")
+        if source == "auto":
+            source = next(name for name in AUTO_CHAIN if SOURCES[name].available(seq))
+        cls = SOURCES[source]
+        if not cls.available(seq):
+            what, fix = cls.needs.split("; ", 1)
+            raise ShowmeError(what, seq.path, fix)
+        self.seq, self.source = seq, source
+        self.impl = cls(seq, sleeve_rgb)
+        logger.info("%s: hand-object masks from %s", seq.seq_id, source)
+
+    def __call__(self, fid: str) -> np.ndarray | None:
+        """``HxW`` bool hand-object mask of frame ``fid`` (``None`` when the source has none for it)."""
+        return self.impl(fid)
+
+    @property
+    def sleeve_rgb(self) -> list[float] | None:
+        """The sleeve colour the source removed (estimated or given), when it has one."""
+        return self.impl.sleeve_rgb

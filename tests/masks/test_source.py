@@ -1,0 +1,43 @@
+"""The mask sources by name and the chain ``auto`` follows."""
+
+from __future__ import annotations
+
+import shutil
+
+import numpy as np
+import pytest
+
+from showme.data import open_sequence
+from showme.errors import ShowmeError
+from showme.masks import MASK_SOURCES, SOURCES, MaskSource
+
+
+def test_every_mask_setting_but_auto_is_a_registered_source():
+    assert set(SOURCES) == set(MASK_SOURCES) - {"auto"}
+
+
+def test_auto_takes_the_first_source_the_sequence_has(full_seq, tmp_path):
+    seq = open_sequence(full_seq)
+    own = MaskSource(seq)
+    assert own.source == "sequence"
+    f = seq.frame_ids[0]
+    np.testing.assert_array_equal(own(f), np.isin(seq.mask(f), (1, 2)))  # hand and object, not the arm
+    no_masks = tmp_path / "no_masks"
+    shutil.copytree(full_seq, no_masks, ignore=shutil.ignore_patterns("masks"))
+    assert MaskSource(open_sequence(no_masks)).source == "depth"
+    bare = tmp_path / "bare"
+    shutil.copytree(full_seq, bare, ignore=shutil.ignore_patterns("masks", "depth"))
+    with pytest.raises(ShowmeError) as e:
+        MaskSource(open_sequence(bare), "depth")
+    assert "no depth and no seg/ folder" in e.value.one_line() and "--masks background" in e.value.one_line()
+    with pytest.raises(ShowmeError, match="no masks/ folder"):
+        MaskSource(open_sequence(bare), "sequence")
+    assert MaskSource(open_sequence(bare), "none")(f) is None
+    with pytest.raises(ShowmeError, match="unknown mask source 'magic'"):
+        MaskSource(seq, "magic")
+
+
+def test_the_background_source_says_which_sleeve_colour_it_removed(hand_seq):
+    given = MaskSource(open_sequence(hand_seq), "background", sleeve_rgb=[30, 160, 60])
+    assert given.source == "background" and given.sleeve_rgb == [30.0, 160.0, 60.0]
+    assert MaskSource(open_sequence(hand_seq), "sequence").sleeve_rgb is None

@@ -1,0 +1,71 @@
+"""Atomic outputs, write errors as one line before the work, and reuse only of the file recorded."""
+
+from __future__ import annotations
+
+import pytest
+
+from showme.errors import ShowmeError
+from showme.outputs import atomic_output, check_writable, file_record, matches_record, write_text
+
+
+def test_an_interrupted_write_leaves_the_old_file_and_no_partial_one(tmp_path):
+    target = tmp_path / "out" / "mesh.ply"
+    write_text(target, "old")
+    with pytest.raises(KeyboardInterrupt):
+        with atomic_output(target) as tmp:
+            assert tmp.parent == target.parent and tmp.suffix == ".ply" and tmp != target
+            tmp.write_text("half of the new")
+            raise KeyboardInterrupt
+    assert target.read_text() == "old"
+    assert sorted(p.name for p in target.parent.iterdir()) == ["mesh.ply"]
+    with atomic_output(target) as tmp:
+        tmp.write_text("new")
+    assert target.read_text() == "new" and len(list(target.parent.iterdir())) == 1
+
+
+def test_an_output_below_a_regular_file_is_one_line_naming_it(tmp_path):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("x")
+    with pytest.raises(ShowmeError) as e:
+        write_text(blocker / "sub" / "poses.json", "{}")
+    line = e.value.one_line()
+    assert "\n" not in line and str(blocker / "sub") in line and "writable" in line
+    with pytest.raises(ShowmeError, match="cannot write into the output folder|cannot create the output folder"):
+        check_writable(blocker / "sub")
+    assert check_writable(tmp_path / "new" / "dir").is_dir()
+
+
+def test_a_record_matches_only_the_file_it_was_made_from(tmp_path):
+    f = tmp_path / "m.ply"
+    f.write_bytes(b"abc" * 100)
+    rec = file_record(f)
+    assert rec["size"] == 300 and matches_record(f, rec)
+    f.write_bytes(b"abc" * 50)  # a file written in part
+    assert not matches_record(f, rec) and not matches_record(tmp_path / "none.ply", rec)
+    assert not matches_record(f, None)
+
+
+def test_a_mesh_cut_short_after_its_run_is_computed_again(full_seq, tmp_path):
+    from showme.recon.run import reconstruct
+
+    out = tmp_path / "mesh.ply"
+    first, _ = reconstruct(full_seq, "gt", "vh", out, {"resolution": 32, "coarse": 16})
+    assert first is not None
+    again, _ = reconstruct(full_seq, "gt", "vh", out, {"resolution": 32, "coarse": 16})
+    assert again is None  # the same settings and the same file: reused
+    data = out.read_bytes()
+    out.write_bytes(data[: len(data) // 3])
+    redone, _ = reconstruct(full_seq, "gt", "vh", out, {"resolution": 32, "coarse": 16})
+    assert redone is not None and out.read_bytes() == data
+
+
+def test_stage_commands_refuse_an_unwritable_folder_before_the_work(full_seq, tmp_path):
+    from showme.poses.run import estimate_poses
+    from showme.recon.run import reconstruct
+
+    blocker = tmp_path / "a_file"
+    blocker.write_text("x")
+    with pytest.raises(ShowmeError, match="output folder"):
+        estimate_poses(full_seq, "gt", blocker / "p.json")
+    with pytest.raises(ShowmeError, match="output folder"):
+        reconstruct(full_seq, "gt", "vh", blocker / "m.ply", {"resolution": 32})
