@@ -41,11 +41,11 @@ Without depth (the RGB-only route, the paper's setting):
    Skipped when the hand could not place the largest model (no metric frame for the keypoints).
 
 ``ba_sources`` chooses the observations of the refinement (``sfm``, ``hand``, ``odometry``); ``auto``
-is ``odometry`` with depth and none (no refinement) without, as measured on ``--preset bench``
-(``benchmarks/bench_poses.py``): with the odometry, adding SfM's and the hand's observations
-lowered the accuracy; without it, the adjustment of SfM + hand lowered the relative pose quality of
-the RGB-only route (it pulled a well-registered large box from 100% to 32% @(5cm & 10°)), so step 5
-of the RGB-only route is there to be asked for (``--set 'ba_sources=["sfm","hand"]'``), not a default.
+is ``odometry`` with depth and none (no refinement) without: on ``--preset bench``
+(``benchmarks/bench_poses.py``, figures in docs/poses.md) adding SfM's and the hand's
+observations to the odometry lowered the accuracy, and without the odometry the adjustment of SfM +
+hand lowered the relative pose quality of the RGB-only route, so step 5 of the RGB-only route is
+there to be asked for (``--set 'ba_sources=["sfm","hand"]'``), not a default.
 """
 
 from __future__ import annotations

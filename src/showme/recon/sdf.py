@@ -1,44 +1,32 @@
 """``sdf``: an implicit surface by NeuS-style volume rendering of a grid SDF and colour, in the spirit of HHOR.
 
-It starts from a visual hull computed at the final resolution, with the
-tolerance whose silhouettes best match the masks (``alpha_init="auto"``: strict
-for exact masks, a few views' disagreement allowed for estimated ones)
-(redistanced, so that the eikonal term does not move it), and optimises one
-fine stage: a coarse stage would blur the hull that exact silhouettes give.
-Colour is an albedo per point times one order-2 SH irradiance of the
-camera-frame normal shared by all frames (``colour_model="shaded"``,
-:mod:`showme.recon.shading`), since the camera and the lights are static
+It starts from a visual hull computed at the final resolution, with the tolerance whose silhouettes
+best match the masks (``alpha_init="auto"``: strict for exact masks, a few views' disagreement
+allowed for estimated ones), redistanced so that the eikonal term does not move it, and optimises
+one fine stage (a coarse stage would blur the hull that exact silhouettes give). Colour is an albedo
+per point times one order-2 SH irradiance of the camera-frame normal shared by all frames
+(``colour_model="shaded"``, :mod:`showme.recon.shading`), since the camera and the lights are static
 while the hand-object turns; the colour loss then also shapes the normals.
 
-Per ray: a coarse pass (no gradients) over the box finds the first surface
-crossing (or the closest approach); ``fine_samples`` sections within ``window_voxels`` of it are rendered with
-NeuS's unbiased opacity ``alpha_i = max((Phi(s f_i) - Phi(s f_i+1)) / Phi(s f_i), 0)``
-(``Phi`` the logistic, ``s`` learned). Losses: L1 colour on hand-object
-rays, binary cross-entropy between accumulated opacity and the mask, eikonal
-and smoothness on the grid, taken where the batch's rays meet the surface
-(``reg_points="rays"``: the cells the rendering moves).
+Per ray: a coarse pass (no gradients) over the box finds the first surface crossing (or the closest
+approach); ``fine_samples`` sections within ``window_voxels`` of it are rendered with NeuS's
+unbiased opacity ``alpha_i = max((Phi(s f_i) - Phi(s f_i+1)) / Phi(s f_i), 0)`` (``Phi`` the
+logistic, ``s`` learned). Losses: L1 colour on hand-object rays, binary cross-entropy between
+accumulated opacity and the mask, eikonal and smoothness on the grid, taken where the batch's rays
+meet the surface (``reg_points="rays"``: the cells the rendering moves).
 
-Carving what no silhouette carves (a hull is too fat in concavities and where
-no view is edge-on) needs the colour to reach behind the hull's surface: the
-window is 12 voxels each side, the hull is redistanced over as wide a band,
-the opacity transition starts wide (``init_sharpness`` 0.5 per voxel, then
-learned), and the SDF's step is large (0.15 voxel) and cosine-decayed to a tenth
-(``lr_decay``) so the surface settles. Against the 4-voxel window, 2-per-voxel
-start, 0.05-voxel step and random regulariser points before: F@5mm on the
-cracker box 60.4 -> 65.6, the mug 87.4 -> 89.9, the potted meat can 96.9 -> 97.5
-(GT poses and masks; ``benchmarks/bench_recon.py --poses gt --methods sdf-fixed``).
+Carving what no silhouette carves (a hull is too fat in concavities and where no view is edge-on)
+needs the colour to reach behind the hull's surface: a wide window (12 voxels each side), the hull
+redistanced over as wide a band, a wide opacity transition at the start (``init_sharpness``, then
+learned), and a large SDF step cosine-decayed to a tenth (``lr_decay``) so the surface settles.
 
 Rays are drawn background/hand/object from 35/35/30% to 10/10/80% over training. The camera poses
 are refined (corrections piecewise linear in the frame order, a knot every ``pose_knot_frames``
-views, since stage-1 errors are drift; see :mod:`showme.recon.pose_refine`) in a pose pass before
-the carving: ``pose_pass_iterations`` with the narrow window, sharp start and small steps of before
-(``pose_pass``), then the carving stage with the poses frozen. Refined with the carving settings
-themselves, the poses absorbed the moving surface: on two bench sequences the rotation error rose
-from 0.287 to 0.392 degrees; with the pass it falls, over the 12, from 0.695 to 0.666 (lower on 8;
-``bench_recon.py --poses hybrid-depthmasks --estimated-masks depth --methods sdf``). After the pass
-the carving keeps a constant step (``carving_after_pass``): from those poses F@5mm 83.7 and F@2mm 61.6,
-against 83.3 and 62.4 with the decay to a tenth (``--methods sdf-decay``), a draw. The refined poses
-are written beside the mesh.
+views, since stage-1 errors are drift; :mod:`showme.recon.pose_refine`) in a pose pass before the
+carving: ``pose_pass_iterations`` with a narrow window, a sharp start and small steps
+(``pose_pass``), so that the poses do not absorb the moving surface; then the carving stage with
+the poses frozen and a constant step (``carving_after_pass``). The refined poses are written beside
+the mesh. The measurements behind these choices: docs/recon.md and docs/benchmarks.md.
 """
 
 from __future__ import annotations
@@ -95,9 +83,8 @@ class NeuSGrid(GridSurfaceMethod):
         "fixed": {"refine_poses": False},  # no pose refinement (exact poses need none)
         # the carving after the pose pass with the configuration's step decay (to a tenth), not a constant step
         "decay": {"carving_after_pass": {}},
-        # what `showme run` uses, as bench_run.py measured it on a 20-s video (520 s in all, F@5mm 35.7%): one
-        # stage with the pose pass's narrow window and small steps, the poses refined in it; the defaults
-        # (that pass, then the carving) take about twice as long
+        # what `showme run` uses (benchmarks/bench_run.py): one stage with the pose pass's narrow window and
+        # small steps, the poses refined in it; the defaults (that pass, then the carving) take twice as long
         "video": {**SdfSettings().pose_pass, "init_band_voxels": 4.0, "pose_pass_iterations": 0},
     }
 

@@ -30,8 +30,8 @@ BACKENDS: dict[str, Backend] = {b.name: b for b in (
     Backend("xfeat-dense", "xfeat-dense", "mnn", matcher_settings={"min_similarity": 0.82},
             description="XFeat's semi-dense coarse features, mutual nearest neighbours"),
     Backend("xfeat+lighterglue", "xfeat", "lighterglue", description="XFeat keypoints, LighterGlue"),
-    # 2048 keypoints: LightGlue's attention grows with the square of their number (on the 2 cores, 8 s a pair
-    # of 1280x1024 views at 2048), and the three Robovision scenes register at 0.2-0.5 degrees with them
+    # at most 2048 keypoints: LightGlue's attention grows with the square of their number (its time and the
+    # real scenes it registers at that count: docs/benchmarks.md)
     Backend("aliked+lightglue", "aliked", "lightglue", extractor_settings={"max_keypoints": 2048},
             description="ALIKED keypoints (2048 at most), LightGlue"),
     Backend("disk+lightglue", "disk", "lightglue", description="DISK keypoints, LightGlue"),
