@@ -2,9 +2,8 @@
 
 An estimated mask (the static-background model, :mod:`showme.masks`) also covers background
 where the hand-object hides it in most frames. SIFT features there are static: they agree with an
-identity motion of the camera, not with the object's, and pull SfM's poses towards it (``showme run``
-on ``benchmarks/bench_run.py``'s video: 51.95 degrees of rotation error with them and COLMAP's mapper
-thresholds, 4.30 with this filter and the run's thresholds, the intrinsics the same). The camera does
+identity motion of the camera, not with the object's, and pull SfM's poses towards it (measured on
+``benchmarks/bench_run.py``'s video: docs/benchmarks.md). The camera does
 not move, so a background pixel looks the same in the other frames where it is visible, while a
 textured pixel of the turning object does not. A mask pixel of frame ``t`` is kept when its patch
 differs from the same patch of every compared frame ``s = t +- k`` (``offsets``); only frames in which
