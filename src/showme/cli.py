@@ -67,10 +67,16 @@ def _help_with_methods(stage: str):
     return WithMethods
 
 
-SET_HELP = ("Setting key=value (repeatable; values read as JSON when they parse), e.g. --set depth=off; "
-            "key.sub=value sets one entry of a dict setting (--set sfm.features=xfeat).")
-SET_METHOD_HELP = ("Setting method.key=value (repeatable; values as JSON when they parse), e.g. --set "
-                   "vh.resolution=192 --set hybrid.sfm.features=xfeat.")
+def _set_help(example: str, dict_example: str) -> str:
+    """The help of a command's ``--set`` option, with its own examples."""
+    return (f"Setting key=value (repeatable; values read as JSON when they parse), e.g. --set {example}; "
+            f"key.sub=value sets one entry of a dict setting (--set {dict_example}).")
+
+
+def _set_method_help(example: str) -> str:
+    """The help of ``--set`` on a command that runs several methods."""
+    return (f"Setting method.key=value (repeatable; values as JSON when they parse), e.g. --set {example} "
+            "--set hybrid.sfm.features=xfeat.")
 
 
 @app.command()
@@ -344,7 +350,7 @@ def poses(sequence: Path = typer.Argument(..., help="A sequence folder."),
           hand: str = typer.Option("auto", help="Which hand holds the object: auto | right | left."),
           sleeve_color: Optional[str] = typer.Option(None, help="Sleeve colour R,G,B (default: estimated)."),
           force: bool = typer.Option(False, help="Recompute even if the poses file exists with the same settings."),
-          setting: list[str] = typer.Option([], "--set", help=SET_HELP),
+          setting: list[str] = typer.Option([], "--set", help=_set_help("depth=off", "sfm.features=xfeat")),
           as_json: bool = typer.Option(False, "--json", help="Print one JSON object.")):
     """Stage 1: one rigid transform (cam_from_obj) per frame, written as a poses file."""
     from showme.poses.base import REGISTRY
@@ -393,9 +399,8 @@ def reconstruct(sequence: Path = typer.Argument(..., help="A sequence folder."),
                                                    "estimates/<seq_id>/recon_<method>_<poses method>.ply)."),
                 masks: str = typer.Option("auto", help="Hand-object masks: auto | sequence | depth | background | gt."),
                 max_views: Optional[int] = typer.Option(None, help="Use at most this many posed frames, evenly spread."),
-                setting: list[str] = typer.Option([], "--set", help=SET_HELP.replace(
-                    "--set depth=off", "--set resolution=192").replace("--set sfm.features=xfeat",
-                                                                      "--set pose_pass.fine_samples=8")),
+                setting: list[str] = typer.Option([], "--set", help=_set_help("resolution=192",
+                                                                          "pose_pass.fine_samples=8")),
                 force: bool = typer.Option(False, help="Recompute even if the mesh exists with the same settings."),
                 as_json: bool = typer.Option(False, "--json", help="Print one JSON object.")):
     """Stage 2: the hand-object surface from posed frames and masks, in the frame of the poses."""
@@ -449,7 +454,7 @@ def bench(data_dir: Path = typer.Argument(..., help="A dataset root (or one sequ
           workers: Optional[int] = typer.Option(None, help="Parallel cells (default: half the cores)."),
           address: Optional[str] = typer.Option(None, help="Ray cluster address (with --executor ray); "
                                                 "default: start a local one."),
-          setting: list[str] = typer.Option([], "--set", help=SET_METHOD_HELP),
+          setting: list[str] = typer.Option([], "--set", help=_set_method_help("vh.resolution=192")),
           estimated_masks: str = typer.Option("auto", help="Masks for stage 2 from estimated poses: auto (the "
                                               "sequence's own, else the background model) | background | gt."),
           eval_samples: int = typer.Option(200_000, help="Surface samples of each reconstruction score."),
@@ -519,8 +524,8 @@ def run_cmd(input_path: Path = typer.Argument(..., metavar="INPUT", help="A vide
             frames: int = typer.Option(1, help="Keep every N-th frame of the input."),
             max_size: int = typer.Option(640, help="Resize so that the longest side is at most this (0: keep)."),
             max_frames: int = typer.Option(300, help="At most this many frames, evenly spread (0: all)."),
-            setting: list[str] = typer.Option([], "--set", help=SET_METHOD_HELP.replace(
-                "vh.resolution=192", "sdf.rays=2048") + " Name the method as --poses / --recon do.")):
+            setting: list[str] = typer.Option([], "--set", help=_set_method_help("sdf.rays=2048")
+                                                 + " Name the method as --poses / --recon do.")):
     """Your own video in, a textured mesh out: import, masks, poses, reconstruction, report.
 
     Exit codes: 0 done, 2 bad input, 3 no hand in the video, 4 nothing moves in the video.

@@ -35,6 +35,12 @@ def setting(default: Any, doc: str = "") -> Any:
     return dataclasses.field(default=default, metadata={"doc": doc})
 
 
+def redefault(base: type, name: str, default: Any, doc: str | None = None) -> Any:
+    """The field ``name`` of the settings class ``base`` with another ``default`` and, unless ``doc`` is
+    given, the same help: what a subclass that changes a default declares the field with."""
+    return setting(default, base.__dataclass_fields__[name].metadata["doc"] if doc is None else doc)
+
+
 @dataclasses.dataclass(frozen=True)
 class Settings:
     """Base of every method's settings (subclasses are ``@dataclass(frozen=True)``).

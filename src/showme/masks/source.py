@@ -7,6 +7,7 @@ says yes for the sequence.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Literal, get_args
 
 import numpy as np
@@ -15,6 +16,7 @@ from showme.data.layout import LABEL_HAND, LABEL_OBJECT
 from showme.data.sequence import Sequence
 from showme.errors import ShowmeError
 from showme.log import logger
+from showme.settings import Settings, setting
 
 #: a mask setting: ``auto`` (the sequence's own masks, else its depth segmentation, else the
 #: static-background model) or one source by name
@@ -22,12 +24,26 @@ MaskName = Literal["auto", "sequence", "depth", "background", "gt", "none"]
 MASK_SOURCES = get_args(MaskName)
 
 
+@dataclass(frozen=True)
+class MaskSettings(Settings):
+    """The settings of every method that reads hand-object masks: the source, and the sleeve colour that
+    the estimated ones remove."""
+
+    masks: MaskName = setting("auto", "hand-object masks: auto (the sequence's own, else its depth segmentation, "
+                                      "else the static-background model; for sfm, none on a static "
+                                      "multi-camera scene) or one source by name")
+    sleeve_rgb: list[float] | None = setting(None, "sleeve colour R,G,B 0-255 removed from estimated masks "
+                                                   "(null: estimated)")
+
+
 class Source:
     """One way to get a sequence's hand-object masks: ``name``, whether a sequence has what it needs
-    (:meth:`available`, with :attr:`needs` the fix when not), and the mask of a frame."""
+    (:meth:`available`; when not, :attr:`missing` says what and :attr:`fix` what to do), and the mask
+    of a frame."""
 
     name = ""
-    needs = ""
+    missing = ""
+    fix = ""
 
     def __init__(self, seq: Sequence, sleeve_rgb=None):
         self.seq = seq
@@ -59,7 +75,7 @@ class SequenceMasks(Source):
     """The sequence's own label masks (hand 1 + object 2; the arm is left out)."""
 
     name = "sequence"
-    needs = "the sequence has no masks/ folder; use --masks background or gt"
+    missing, fix = "the sequence has no masks/ folder", "use --masks background or gt"
 
     @staticmethod
     def available(seq: Sequence) -> bool:
@@ -76,7 +92,8 @@ class DepthMasks(Source):
     it, else per frame from the depth."""
 
     name = "depth"
-    needs = "the sequence has no depth and no seg/ folder; give the depth (or --depth-root), or use --masks background"
+    missing = "the sequence has no depth and no seg/ folder"
+    fix = "give the depth (or --depth-root), or use --masks background"
 
     @staticmethod
     def available(seq: Sequence) -> bool:
@@ -167,8 +184,7 @@ class MaskSource:
             source = next(name for name in AUTO_CHAIN if SOURCES[name].available(seq))
         cls = SOURCES[source]
         if not cls.available(seq):
-            what, fix = cls.needs.split("; ", 1)
-            raise ShowmeError(what, seq.path, fix)
+            raise ShowmeError(cls.missing, seq.path, cls.fix)
         self.seq, self.source = seq, source
         self.impl = cls(seq, sleeve_rgb)
         logger.info("%s: hand-object masks from %s", seq.seq_id, source)

@@ -38,21 +38,19 @@ from showme.log import logger, progress
 from showme.outputs import write_text
 from showme.poses.base import PoseMethod, register
 from showme.poses.detector import HandDetector, mask_roi
-from showme.masks import MaskName, MaskSource
+from showme.masks import MaskSettings, MaskSource
 from showme.poses.smoothing import smooth_poses
-from showme.settings import Settings, setting
+from showme.settings import setting
 
 @dataclass(frozen=True)
-class DetectionSettings(Settings):
-    """What the keypoint detector runs on (shared by every hand method and the hybrid's hand cues)."""
+class DetectionSettings(MaskSettings):
+    """What the keypoint detector runs on (shared by every hand method and the hybrid's hand cues); the
+    masks place its crop."""
 
     owner: ClassVar[str] = "hand"
-    masks: MaskName = setting("auto", "hand-object masks that place the detector's crop")
     hand: Literal["auto", "right", "left"] = setting("auto", "which hand holds the object")
     video: bool = setting(True, "MediaPipe's video mode (tracks the hand from frame to frame)")
     crop_size: int = setting(256, "side of the square crop around the mask, pixels")
-    sleeve_rgb: list[float] | None = setting(None, "sleeve colour R,G,B 0-255 removed from estimated masks "
-                                                   "(null: estimated)")
 
     def detection(self) -> dict:
         """The detector's settings alone (the key of its cache)."""

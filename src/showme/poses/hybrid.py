@@ -67,11 +67,11 @@ from showme.errors import ShowmeError
 from showme.outputs import atomic_output
 from showme.poses.base import PoseMethod, register
 from showme.poses.depth_odometry import OdometryConfig, depth_odometry, load_odometry, save_odometry
-from showme.masks import MaskName, MaskSource
+from showme.masks import MaskSettings, MaskSource
 from showme.poses.joint_ba import JointBAConfig, Observations, joint_bundle_adjust
 from showme.poses.sfm import VIDEO_SFM, SfmSettings, load_tracks
 from showme.poses.smoothing import smooth_poses
-from showme.settings import Settings, setting
+from showme.settings import setting
 
 
 def robust_model_alignment(model: dict, hand: dict, object_centre=None, outlier_factor: float = 3.0,
@@ -166,11 +166,8 @@ def triangulate_keypoints(poses: np.ndarray, uv: np.ndarray, K: np.ndarray, min_
 
 
 @dataclass(frozen=True)
-class HybridSettings(Settings):
+class HybridSettings(MaskSettings):
     owner: ClassVar[str] = "hybrid"
-    masks: MaskName = setting("auto", "hand-object masks of every cue")
-    sleeve_rgb: list[float] | None = setting(None, "sleeve colour R,G,B 0-255 removed from estimated masks "
-                                                   "(null: estimated)")
     hand: Literal["auto", "right", "left"] = setting("auto", "which hand holds the object")
     sfm: dict = setting({}, "settings of the sfm run (e.g. --set sfm.features=xfeat)")
     outlier_factor: float = setting(3.0, "frames whose SfM-to-hand offset is this many times the median away are "

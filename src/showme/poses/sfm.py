@@ -44,9 +44,9 @@ from showme.log import logger, progress
 from showme.poses.base import PoseMethod, register
 from showme.poses.features.backends import build as build_backend
 from showme.poses.features.backends import BACKENDS, get_backend
-from showme.masks import MaskName, MaskSource
+from showme.masks import MaskSettings, MaskSource
 from showme.masks.moving import moving_mask
-from showme.settings import Settings, setting
+from showme.settings import setting
 
 #: the feature backend of ``sfm`` unless told otherwise (:data:`showme.poses.features.backends.BACKENDS`,
 #: or ``auto``: :func:`sfm_features`)
@@ -193,11 +193,8 @@ def depth_scale(seq: Sequence, rec, step: int = 3, max_points: int = 400) -> flo
 
 
 @dataclass(frozen=True)
-class SfmSettings(Settings):
+class SfmSettings(MaskSettings):
     owner: ClassVar[str] = "sfm"
-    masks: MaskName = setting("auto", "hand-object masks; auto is none on a static multi-camera scene")
-    sleeve_rgb: list[float] | None = setting(None, "sleeve colour R,G,B 0-255 removed from estimated masks "
-                                                   "(null: estimated)")
     normalise: bool = setting(True, "CLAHE on the lightness before the features")
     max_num_features: int = setting(4096, "features per frame at most")
     peak_threshold: float = setting(0.0033, "SIFT's peak threshold (scaled by each image's contrast)")

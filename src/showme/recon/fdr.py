@@ -17,13 +17,13 @@ from typing import ClassVar
 
 from showme.recon.base import register
 from showme.recon.optimise import Batch, GridSurfaceMethod, GridSurfaceSettings
-from showme.settings import setting
+from showme.settings import redefault, setting
 
 
 @dataclass(frozen=True)
 class FdrSettings(GridSurfaceSettings):
     owner: ClassVar[str] = "fdr"
-    coarse_samples: int = setting(96, "steps of the coarse march that finds the first surface crossing")
+    coarse_samples: int = redefault(GridSurfaceSettings, "coarse_samples", 96)
     w_mask: float = setting(1.0, "weight of the silhouette loss")
     tau_voxels: float = setting(0.5, "width of the silhouette's logistic, voxels")
 

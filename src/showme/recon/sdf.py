@@ -37,26 +37,27 @@ from typing import ClassVar, Literal
 
 from showme.recon.base import register
 from showme.recon.optimise import Batch, GridSurfaceMethod, GridSurfaceSettings
-from showme.settings import setting
+from showme.settings import redefault, setting
 
 
 @dataclass(frozen=True)
 class SdfSettings(GridSurfaceSettings):
     owner: ClassVar[str] = "sdf"
-    stages: list = setting([[192, 1000, 0.0]], GridSurfaceSettings.__dataclass_fields__["stages"].metadata["doc"])
-    colour_model: Literal["view_sh", "shaded"] = setting("shaded", "view_sh or shaded (see fdr)")
-    init_redistance: bool = setting(True, "the initial hull field made a first-order signed distance")
-    alpha_init: float | Literal["auto"] = setting("auto", "the initial hull's alpha (fraction of the views), or auto")
-    rays: int = setting(1024, "rays per batch")
-    window_voxels: float = setting(12.0, "half-width of a ray's window around its first crossing, voxels")
-    lr_sdf: float = setting(0.15, "the SDF's learning rate, voxels per step")
-    lr_decay: float = setting(0.1, "the SDF and colour learning rates cosine-decayed over a stage to this fraction")
-    w_eikonal: float = setting(1.0, "weight of the eikonal term")
-    reg_points: Literal["random", "rays"] = setting("rays", "where the eikonal and smoothness terms are taken")
-    init_band_voxels: float = setting(12.0, "the band of the initial redistancing, voxels")
-    refine_poses: bool = setting(True, "refine the camera poses (in a pose pass before the carving)")
-    lr_pose: float = setting(3e-5, "the pose corrections' learning rate (cosine-decayed)")
-    pose_knot_frames: int = setting(10, "a pose-correction knot every this many views")
+    stages: list = redefault(GridSurfaceSettings, "stages", [[192, 1000, 0.0]])
+    colour_model: Literal["view_sh", "shaded"] = redefault(GridSurfaceSettings, "colour_model", "shaded")
+    init_redistance: bool = redefault(GridSurfaceSettings, "init_redistance", True)
+    alpha_init: float | Literal["auto"] = redefault(GridSurfaceSettings, "alpha_init", "auto")
+    rays: int = redefault(GridSurfaceSettings, "rays", 1024)
+    window_voxels: float = redefault(GridSurfaceSettings, "window_voxels", 12.0)
+    lr_sdf: float = redefault(GridSurfaceSettings, "lr_sdf", 0.15)
+    lr_decay: float = redefault(GridSurfaceSettings, "lr_decay", 0.1)
+    w_eikonal: float = redefault(GridSurfaceSettings, "w_eikonal", 1.0)
+    reg_points: Literal["random", "rays"] = redefault(GridSurfaceSettings, "reg_points", "rays")
+    init_band_voxels: float = redefault(GridSurfaceSettings, "init_band_voxels", 12.0)
+    refine_poses: bool = redefault(GridSurfaceSettings, "refine_poses", True,
+                                   "refine the camera poses (in a pose pass before the carving)")
+    lr_pose: float = redefault(GridSurfaceSettings, "lr_pose", 3e-5)
+    pose_knot_frames: int = redefault(GridSurfaceSettings, "pose_knot_frames", 10)
     fine_samples: int = setting(40, "NeuS sections rendered per ray")
     lr_sharpness: float = setting(0.02, "learning rate of the opacity transition's sharpness")
     init_sharpness: float = setting(0.5, "the opacity transition's start, per voxel (then learned)")
