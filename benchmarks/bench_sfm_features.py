@@ -11,6 +11,9 @@ Two parts, one table each:
 
 Each (backend, sequence) runs in its own process, so that its peak memory (ru_maxrss) is its own.
 
+An entry of ``--backends`` may set more of ``sfm``'s settings: ``auto:tracks=off`` is the default backend
+without the optical-flow point tracks (so ``--backends auto,auto:tracks=off`` measures what they add).
+
 Run: .venv/bin/python benchmarks/bench_sfm_features.py [--backends sift,xfeat,...] [--sequences ID,...|all]
      [--no-robovision] [--no-synth] [--data DIR] [--out DIR]
 """
@@ -33,22 +36,33 @@ import json, resource, sys, time
 from showme.data import open_sequence
 from showme.evaluate.rigid import evaluate_rigid
 from showme.poses.run import estimate_poses
-seq_dir, backend, out = sys.argv[1:4]
+seq_dir, conf, out = sys.argv[1:4]
 seq = open_sequence(seq_dir)
 t0 = time.time()
-pf, _ = estimate_poses(seq, "sfm", out, {"features": backend}, force=True)
+pf, _ = estimate_poses(seq, "sfm", out, json.loads(conf), force=True)
 seconds = time.time() - t0
 r = evaluate_rigid(pf.poses, seq.gt_poses(), metric_scale=False)
 print("RESULT " + json.dumps({"registered": pf.num_estimated, "frames": len(seq), "rot_err_deg": r["rot_err_deg"],
       "trans_err_m": r["trans_err_m"], "rpq": r["rel_pose_quality"], "seconds": seconds,
       "timings": pf.info.get("timings", {}), "models": pf.info.get("model_sizes"), "features": pf.info.get("features"),
-      "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
+      "point_tracks": pf.info.get("point_tracks"), "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
 """
 
 
+def variant_settings(variant: str) -> dict:
+    """The ``sfm`` settings of a ``--backends`` entry: ``NAME`` is ``{"features": NAME}``, and
+    ``NAME:key=value:...`` sets more (``auto:tracks=off``: the default backend without point tracks)."""
+    name, *rest = variant.split(":")
+    conf = {"features": name}
+    for item in rest:
+        key, _, value = item.partition("=")
+        conf[key] = json.loads(value) if value[:1] in "[{0123456789-" or value in ("true", "false") else value
+    return conf
+
+
 def run_one(seq_dir: Path, backend: str, out: Path) -> dict:
-    proc = subprocess.run([sys.executable, "-c", CHILD, str(seq_dir), backend, str(out)], capture_output=True,
-                          text=True)
+    proc = subprocess.run([sys.executable, "-c", CHILD, str(seq_dir), json.dumps(variant_settings(backend)),
+                           str(out)], capture_output=True, text=True)
     for line in proc.stdout.splitlines():
         if line.startswith("RESULT "):
             return json.loads(line[7:])
@@ -73,7 +87,7 @@ def robovision(backends: list[str], work: Path) -> None:
           "|---|---|---|---|---|---|---|---|---|---|")
     for scene in sorted(p for p in data.iterdir() if p.is_dir()):
         for b in backends:
-            r = run_one(scene, b, work / "out" / scene.name / f"{b}.json")
+            r = run_one(scene, b, work / "out" / scene.name / f"{b.replace(':', '_')}.json")
             if "error" in r:
                 print(f"| {scene.name} | {b} | error: {r['error']} | | | | | | | |", flush=True)
                 continue
@@ -98,20 +112,22 @@ def synth(backends: list[str], data: Path, sequences: str, out: Path) -> None:
         seqs = [s for s in seqs if s.seq_id in keep]
     rows = defaultdict(list)
     print("\nbench sequences, sfm alone with the sequences' own masks")
-    print("| sequence | backend | registered % | @5cm10deg | rot. err deg | extract s/frame | match s/frame | "
-          "verify s | mapping s | total s | peak MB |\n|---|---|---|---|---|---|---|---|---|---|---|")
+    print("| sequence | backend | ran | registered % | @5cm10deg | rot. err deg | extract s/frame | match s/frame | "
+          "tracks s | verify s | mapping s | total s | peak MB |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for seq in seqs:
         for b in backends:
-            r = run_one(seq.path, b, out / seq.seq_id / f"poses_sfm_{b}.json")
+            r = run_one(seq.path, b, out / seq.seq_id / f"poses_sfm_{b.replace(':', '_')}.json")
             if "error" in r:
-                print(f"| {seq.seq_id} | {b} | error: {r['error']} | | | | | | | | |", flush=True)
+                print(f"| {seq.seq_id} | {b} | error: {r['error']} | | | | | | | | | | |", flush=True)
                 continue
             r["split"] = {"size": seq.meta.get("size_class"), "texture": seq.meta.get("texture_class")}
             rows[b].append(r)
             t, n = r["timings"], r["frames"]
-            print(f"| {seq.seq_id} | {b} | {100 * r['registered'] / n:.1f} | {r['rpq']['5cm_10deg']:.1f} | "
+            ran = r["features"] + (" + tracks" if r.get("point_tracks") else "")
+            print(f"| {seq.seq_id} | {b} | {ran} | {100 * r['registered'] / n:.1f} | {r['rpq']['5cm_10deg']:.1f} | "
                   f"{fmt(r['rot_err_deg'])} | {t.get('extract_s', 0) / n:.3f} | {t.get('match_s', 0) / n:.3f} | "
-                  f"{t.get('verify_s', 0):.1f} | {t.get('mapping_s', 0):.1f} | {r['seconds']:.0f} | "
+                  f"{t.get('track_s', 0):.1f} | {t.get('verify_s', 0) + t.get('track_verify_s', 0):.1f} | "
+                  f"{t.get('mapping_s', 0) + t.get('mapping_tracks_s', 0):.1f} | {r['seconds']:.0f} | "
                   f"{r['peak_mb']:.0f} |", flush=True)
     print("\n| backend | registered % | @5cm10deg all | small | large | textured | less-textured | s/seq | peak MB |")
     print("|---|---|---|---|---|---|---|---|---|")
@@ -137,7 +153,8 @@ def synth(backends: list[str], data: Path, sequences: str, out: Path) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--backends", default="auto,sift,xfeat,xfeat-dense,xfeat+lighterglue,aliked+lightglue,disk+lightglue",
-                    help="backends, comma-separated; auto is sfm's default (the backend it picks is the 'ran' column)")
+                    help="backends, comma-separated; auto is sfm's default (the backend it picks is the 'ran' column); "
+                         "NAME:key=value sets more of sfm's settings (auto:tracks=off: without point tracks)")
     ap.add_argument("--sequences", default="all")
     ap.add_argument("--data", default=str(ROOT / "bench_data" / "synth_bench"))
     ap.add_argument("--out", default=str(ROOT / "bench_data" / "sfm_features"))

@@ -31,6 +31,12 @@ def _friendly(fn):
         except ShowmeError as e:
             typer.echo(f"showme: error: {e.one_line()}", err=True)
             raise typer.Exit(e.exit_code) from None
+        except KeyboardInterrupt:
+            # every output is written under a temporary name and renamed (showme.outputs): what is on disk
+            # is complete, and a rerun reuses it
+            typer.echo("showme: interrupted; the files already written are complete, and a rerun reuses them",
+                       err=True)
+            raise typer.Exit(130) from None
 
     return wrapper
 
@@ -108,11 +114,14 @@ def info(path: Path = typer.Argument(..., help="A dataset root, one sequence fol
 def validate(path: Path = typer.Argument(..., help="A dataset root or one sequence folder."),
              depth_root: Optional[Path] = typer.Option(None, help="Where <seq_id>/depth/*.xyz.npz live, if not "
                                                       "beside the RGB or in <root>_depth."),
-             fast: bool = typer.Option(False, help="Read image headers only (skip full decoding)."),
+             fast: bool = typer.Option(False, help="Read image headers only (skip full decoding): a truncated PNG "
+                                          "whose header reads is not found."),
              as_json: bool = typer.Option(False, "--json", help="Print one JSON object.")):
     """Check every file; list each problem with its file. Exit code 1 when there is any."""
     from showme.data.validate import validate_path
 
+    if not path.exists():
+        raise ShowmeError("no such folder", path, "give a dataset root or a sequence folder")
     reports = validate_path(path, decode_images=not fast, depth_root=depth_root)
     n_problems = sum(len(r.problems) for r in reports)
     if as_json:
@@ -353,6 +362,7 @@ def poses(sequence: Path = typer.Argument(..., help="A sequence folder."),
           setting: list[str] = typer.Option([], "--set", help=_set_help("depth=off", "sfm.features=xfeat")),
           as_json: bool = typer.Option(False, "--json", help="Print one JSON object.")):
     """Stage 1: one rigid transform (cam_from_obj) per frame, written as a poses file."""
+    from showme.data.summary import features_label
     from showme.poses.base import REGISTRY
     from showme.poses.run import estimate_poses
 
@@ -365,11 +375,11 @@ def poses(sequence: Path = typer.Argument(..., help="A sequence folder."),
     summary = {"sequence": pf.sequence, "method": pf.method, "poses_file": str(path), "frames": len(pf.poses),
                "estimated": pf.num_estimated, "metric_scale": pf.metric_scale, "seconds": pf.info.get("seconds")}
     if "features" in pf.info:
-        summary["features"] = pf.info["features"]
+        summary["features"] = features_label(pf.info)
     if as_json:
         _print_json(summary)
     else:
-        features = f", features {pf.info['features']}" if "features" in pf.info else ""
+        features = f", features {summary['features']}" if "features" in summary else ""
         typer.echo(f"{pf.sequence} [{pf.method}{features}]: {pf.num_estimated}/{len(pf.poses)} frames with a pose "
                    f"-> {path}")
 

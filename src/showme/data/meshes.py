@@ -133,6 +133,9 @@ def load_geometry(path: str | Path, allow_cloud: bool = True, units: str = "auto
     if isinstance(obj, trimesh.Scene):
         geoms = [g for g in obj.dump() if isinstance(g, trimesh.Trimesh)] if obj.geometry else []
         obj = trimesh.util.concatenate(geoms) if geoms else trimesh.PointCloud(np.zeros((0, 3)))
+    if path.suffix.lower() == ".obj":
+        loaded = len(obj.vertices) if hasattr(obj, "vertices") else 0
+        _check_obj_complete(path, loaded, isinstance(obj, trimesh.Trimesh) and len(obj.faces) > 0)
     if isinstance(obj, trimesh.Trimesh) and len(obj.faces) == 0:
         obj = trimesh.PointCloud(obj.vertices)
     if isinstance(obj, trimesh.PointCloud):
@@ -161,6 +164,45 @@ def load_geometry(path: str | Path, allow_cloud: bool = True, units: str = "auto
     if not area > 0:
         raise ShowmeError("the mesh has zero surface area", path, "re-export a mesh with real triangles")
     return Geometry(V, F, np.asarray(obj.vertex_normals, dtype=np.float64), units, path, obj)
+
+
+#: fields of a complete OBJ record of each kind (the keyword included)
+_OBJ_RECORD_FIELDS = {b"v": 4, b"vt": 3, b"vn": 4, b"f": 4}
+
+
+def _field_shape(token: bytes) -> tuple:
+    """How an OBJ field is written: which of its ``/``-separated parts are empty, and its digits after
+    the decimal point (-1: none)."""
+    return tuple(not part for part in token.split(b"/")), (len(token.split(b".", 1)[1]) if b"." in token else -1)
+
+
+def _check_obj_complete(path: Path, loaded_vertices: int, has_faces: bool) -> None:
+    """Raise ShowmeError for an OBJ file that was cut short: its last line an incomplete record (no
+    newline after it), or a face list that references under 90% of the file's vertices (trimesh
+    keeps only the referenced ones, so a file cut inside its faces loads as a fragment), or texture
+    coordinates and no face at all (a mesh that lost its faces, not a point cloud)."""
+    data = path.read_bytes()
+    declared = data.count(b"\nv ") + data.startswith(b"v ")
+    tail = data.rstrip(b"\r\n ").rsplit(b"\n", 1)[-1].split()
+    fix = "the file is cut short (an interrupted write or copy?): copy or export it again"
+    if tail and not data.endswith(b"\n") and len(tail) < _OBJ_RECORD_FIELDS.get(tail[0], 0):
+        raise ShowmeError(f"the OBJ file ends inside a '{tail[0].decode(errors='replace')}' record", path, fix)
+    if has_faces and declared and loaded_vertices < 0.9 * declared:
+        raise ShowmeError(f"the faces reference {loaded_vertices} of the file's {declared} vertices", path, fix)
+    if not has_faces and declared and (b"\nvt " in data or b"\nusemtl " in data) and b"\nf " not in data:
+        raise ShowmeError("the OBJ file has texture coordinates or a material but no faces", path, fix)
+    if tail and not data.endswith(b"\n") and tail[0] in _OBJ_RECORD_FIELDS:
+        # a writer ends its last line: a last record with no newline whose fields are not shaped like those
+        # of the record before it (fewer digits, a vertex reference without its '/t') lost its end
+        before = data.rstrip(b"\r\n ").rsplit(b"\n", 2)
+        prev = before[-2].split() if len(before) >= 2 else []
+        if prev[:1] == tail[:1] and (len(prev) != len(tail) or any(
+                _field_shape(a) != _field_shape(b) for a, b in zip(prev[1:], tail[1:]))):
+            raise ShowmeError(f"the OBJ file ends inside a '{tail[0].decode(errors='replace')}' record", path, fix)
+        from showme.log import logger
+
+        logger.warning("%s: the OBJ file ends without a newline inside a record: if it was cut short, "
+                       "copy or export it again", path)
 
 
 def _ply_normals(cloud) -> np.ndarray | None:

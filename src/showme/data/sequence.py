@@ -109,8 +109,16 @@ class Sequence:
         return self._rgb.get(fid, L.rgb_path(self.path, fid))
 
     def rgb(self, fid: str) -> np.ndarray:
-        """``HxWx3`` uint8."""
-        return read_rgb(self.rgb_path(fid))
+        """``HxWx3`` uint8, the size the frame's intrinsics are for.
+
+        Raises ShowmeError for a frame of another size: its pixels would be used with a camera that
+        does not fit them."""
+        path = self.rgb_path(fid)
+        img = read_rgb(path)
+        intr = self._frame_intrinsics(fid)
+        if intr is not None and (img.shape[1], img.shape[0]) != (intr.width, intr.height):
+            raise self._size_error("frame", (img.shape[1], img.shape[0]), intr, path)
+        return img
 
     # ------------------------------------------------------------------ camera
     @cached_property
@@ -124,6 +132,44 @@ class Sequence:
         w, h = image_size(next(iter(self._rgb.values())))
         intr = SHOWME_INTRINSICS if (w, h) == (1280, 720) else SHOWME_INTRINSICS.scaled(w, h)
         return intr, {}, "SHOWMe default" + ("" if (w, h) == (1280, 720) else f" scaled to {w}x{h}")
+
+    def _frame_intrinsics(self, fid: str) -> Intrinsics | None:
+        """The intrinsics of frame ``fid``, ``None`` when it has none (a per-frame file without it: the
+        error comes where the camera is used)."""
+        try:
+            return self.intrinsics(fid)
+        except ShowmeError:
+            return None
+
+    def check_sizes(self) -> None:
+        """Every frame and mask the size of its intrinsics, read from the file headers (no decoding),
+        before any work: ShowmeError naming the first file of another size. A header that does not read
+        is left to the reader of the frame (which names it when the frame is used)."""
+        for fid in self.frame_ids:
+            intr = self._frame_intrinsics(fid)
+            if intr is None:
+                continue
+            want = (intr.width, intr.height)
+            for kind, path in (("frame", self.rgb_path(fid)), ("mask", L.mask_path(self.path, fid))):
+                if kind == "mask" and not path.is_file():
+                    continue
+                try:
+                    size = image_size(path)
+                except ShowmeError:
+                    continue
+                if tuple(size) != want:
+                    raise self._size_error(kind, tuple(size), intr, path)
+
+    def _size_error(self, kind: str, size: tuple[int, int], intr: Intrinsics, path: Path) -> ShowmeError:
+        """The error for a ``kind`` (``frame`` or ``mask``) file at ``path`` whose ``size`` (width, height)
+        is not that of its intrinsics ``intr``."""
+        w, h = intr.width, intr.height
+        if kind == "frame":
+            return ShowmeError(f"frame is {size[0]}x{size[1]} but the intrinsics ({self.intrinsics_source}) are for "
+                               f"{w}x{h}", path,
+                               f"resize the frame to {w}x{h}, or give its own size in intrinsics.json \"per_frame\"")
+        return ShowmeError(f"mask is {size[0]}x{size[1]} but the frames are {w}x{h}", path,
+                           f"regenerate the mask at {w}x{h} (or delete it)")
 
     @property
     def intrinsics_source(self) -> str:
@@ -208,9 +254,16 @@ class Sequence:
         return (self.path / L.MASKS_DIR).is_dir()
 
     def mask(self, fid: str) -> np.ndarray | None:
-        """``HxW`` uint8 labels (0 bg, 1 hand, 2 object, 3 arm) or ``None`` when absent."""
+        """``HxW`` uint8 labels (0 bg, 1 hand, 2 object, 3 arm) or ``None`` when absent; the size of the
+        frame's intrinsics (ShowmeError naming the mask when it is another)."""
         p = L.mask_path(self.path, fid)
-        return read_label_mask(p) if p.is_file() else None
+        if not p.is_file():
+            return None
+        m = read_label_mask(p)
+        intr = self._frame_intrinsics(fid)
+        if intr is not None and (m.shape[1], m.shape[0]) != (intr.width, intr.height):
+            raise self._size_error("mask", (m.shape[1], m.shape[0]), intr, p)
+        return m
 
     def joints(self, fid: str) -> np.ndarray | None:
         """GT ``21x3`` keypoints (camera frame, metres) or ``None``."""

@@ -77,6 +77,12 @@ def dataset_summary(path: str | Path, depth_root: str | Path | None = None) -> d
             "poses": sum(s["poses"] for s in per), "per_sequence": per}
 
 
+def features_label(info: dict) -> str:
+    """The features an ``sfm`` run used, in words, from its poses file's ``info``: the backend, and
+    ``+ point tracks`` when the optical-flow tracks were added."""
+    return str(info.get("features")) + (" + point tracks" if info.get("point_tracks") else "")
+
+
 def poses_file_summary(path: str | Path) -> dict:
     """What a poses file says of itself: its sequence, method, frames with a pose, scale, and for ``sfm``
     (or the ``sfm`` run inside ``hybrid``) the feature backend and mask source that ran."""
@@ -86,7 +92,7 @@ def poses_file_summary(path: str | Path) -> dict:
     out = {"poses_file": str(path), "sequence": pf.sequence, "method": pf.method, "frames": len(pf.poses),
            "estimated": pf.num_estimated, "metric_scale": pf.metric_scale, "seconds": pf.info.get("seconds")}
     if "features" in pf.info:
-        out["features"] = pf.info["features"]
+        out["features"] = features_label(pf.info)
         out["mask_source"] = pf.info.get("mask_source")
         out["pairing"] = pf.info.get("pairing")
     elif pf.info.get("sfm_features"):  # hybrid: the features of the SfM run inside it

@@ -58,6 +58,7 @@ import numpy as np
 
 from showme.data.poses_file import PosesFile
 from showme.data.sequence import Sequence
+from showme.data.summary import features_label
 from showme.geometry.rotations import geodesic_distance, matrix_to_rotvec, rotvec_to_matrix
 from showme.geometry.trajectory import apply_alignment_to_poses
 from showme.geometry.transforms import camera_center, make_sim3, make_transform
@@ -289,7 +290,7 @@ class Hybrid(PoseMethod):
                     len(used), n_sfm, n_gap, n_out)
         info = {"backbone": "rgbd-odometry" if odo is not None else "sfm", "models_used": used,
                 "sfm_frames": n_sfm, "hand_frames": n_gap, "sfm_model_sizes": sfm_info.get("model_sizes", []),
-                "sfm_failure": sfm_info.get("failure"), "sfm_features": sfm_info.get("features"),
+                "sfm_failure": sfm_info.get("failure"), "sfm_features": features_label(sfm_info) if "features" in sfm_info else None,
                 "outliers_rejected": n_out, "rgb_cues_run": rgb_cues,
                 "odometry": None if odo is None else odo.info}
         if sources and metric and all(smoothed.get(f) is not None for f in frames):

@@ -34,6 +34,7 @@ def estimate_poses(sequence: str | Path | Sequence, method: str, out: str | Path
     out = Path(out) if out is not None else default_output(seq, m.label)
     settings = {"method": m.name, **m.conf.to_dict()}
     check_writable(out.parent)
+    seq.check_sizes()  # frames, masks and intrinsics agree, before any work
     joints = out.with_name(out.stem + ".joints.json")
     if out.is_file() and not force:
         try:

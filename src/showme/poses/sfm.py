@@ -28,6 +28,7 @@ A failed reconstruction (no model) is a poses file with every frame ``null`` and
 
 from __future__ import annotations
 
+import dataclasses
 import shutil
 import time
 from dataclasses import dataclass
@@ -90,6 +91,19 @@ def sfm_features(seq: Sequence, features: str) -> str:
     if features != "auto":
         return features
     return RIG_FEATURES if is_static_rig(seq) else VIDEO_FEATURES
+
+
+#: ``tracks: auto`` adds the point tracks when the features alone register fewer than this share of the frames
+AUTO_TRACKS_SHARE = 0.95
+
+
+def sfm_tracks(seq: Sequence, tracks: str) -> bool:
+    """Whether ``sfm`` may add optical-flow point tracks: ``on``, or ``auto`` on a video (consecutive
+    frames close together), not on a static multi-camera scene (:func:`is_static_rig`); with ``auto``
+    they are added only when the features alone register under :data:`AUTO_TRACKS_SHARE` of the frames."""
+    if tracks == "auto":
+        return not is_static_rig(seq)
+    return tracks == "on"
 
 
 #: median absolute Laplacian (grey levels, after the contrast normalisation) of a frame with ordinary
@@ -226,6 +240,10 @@ class SfmSettings(MaskSettings):
     verify_min_inlier_ratio: float = setting(0.5, "learned backends: inliers over matches of a verified pair (0-1)")
     max_matches_per_pair: int = setting(200, "learned backends: matches written per pair (a seeded subset; 0: all)")
     contrast_adapt: bool = setting(True, "scale the thresholds with each image's contrast")
+    tracks: Literal["auto", "on", "off"] = setting(
+        "off", "optical-flow point tracks added to the feature matches (auto: on a video, not on a static "
+        "multi-camera scene)")
+    tracker: dict = setting({}, "the point tracker's settings over its defaults (showme.poses.features.tracks)")
 
     def check(self) -> None:
         if self.features not in BACKENDS and self.features != "auto":
@@ -234,6 +252,23 @@ class SfmSettings(MaskSettings):
             self.fail("verify_min_inlier_ratio", "within 0-1", "e.g. --set verify_min_inlier_ratio=0.5")
         if self.max_matches_per_pair < 0:
             self.fail("max_matches_per_pair", "0 or more", "e.g. --set max_matches_per_pair=200 (0: all)")
+        from showme.poses.features.tracks import TrackSettings
+
+        names = {f.name: f.type for f in dataclasses.fields(TrackSettings)}
+        for k, v in self.tracker.items():
+            if k not in names:
+                self.fail("tracker", f"settings of the point tracker ('{k}' is not one)",
+                          f"use some of {', '.join(names)}")
+            if names[k] == "tuple":  # frame gaps: a list of whole numbers
+                good = isinstance(v, (list, tuple)) and all(isinstance(x, int) and not isinstance(x, bool) and x > 1
+                                                            for x in v)
+            else:
+                good = (not isinstance(v, bool) and isinstance(v, (int, float))
+                        and (names[k] != "int" or isinstance(v, int)))
+            if not good:
+                kind = {"int": "a whole number", "float": "a number", "tuple": "a list of frame gaps of 2 or more"}
+                self.fail("tracker", f"settings of the point tracker ('{k}' must be {kind[names[k]]})",
+                          f"e.g. --set tracker.{k}={getattr(TrackSettings(), k)}")
 
 
 @register
@@ -269,7 +304,15 @@ class StructureFromMotion(PoseMethod):
         grey = None
         if static_filter and masks.source != "none":
             grey = np.stack([cv2.cvtColor(seq.rgb(f), cv2.COLOR_RGB2GRAY) for f in seq.frame_ids])
-        names, factors = [], []
+        use_tracks = c.tracks == "on"
+        # auto: on a video, the tracks are added when the features alone leave frames out
+        fallback_tracks = c.tracks == "auto" and sfm_tracks(seq, "auto")
+        if (use_tracks or fallback_tracks) and masks.source == "none":
+            # over the whole frame they would follow the still background
+            if use_tracks:
+                logger.warning("%s [sfm]: point tracks need hand-object masks (masks: none): left out", seq.seq_id)
+            use_tracks = fallback_tracks = False
+        names, factors, track_grey, track_masks = [], [], [], []
         timings = {}
         t0 = time.perf_counter()
         for i, fid in enumerate(progress(seq.frame_ids, f"preparing {seq.seq_id} for SfM")):
@@ -281,6 +324,9 @@ class StructureFromMotion(PoseMethod):
             m = masks(fid)
             if m is not None and grey is not None:
                 m = moving_mask(grey, i, m)
+            if use_tracks or fallback_tracks:
+                track_grey.append(cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY))
+                track_masks.append(None if m is None else m.astype(bool))
             if m is not None:
                 m = cv2.dilate(m.astype(np.uint8), kernel) * 255
                 cv2.imwrite(str(mask_dir / f"{name}.png"), m)
@@ -299,43 +345,28 @@ class StructureFromMotion(PoseMethod):
         else:
             pairing = self._learned_database(seq, backend, components, db, img_dir, mask_dir, names, work_dir,
                                              masks.source, timings)
+        if use_tracks:
+            pairing = self._add_tracks(seq, db, names, track_grey, track_masks, backend.name == "sift", pairing,
+                                       work, timings)
         t0 = time.perf_counter()
-        opts = pycolmap.IncrementalPipelineOptions()
-        # refine_focal: the intrinsics are a guess (a user's video): bundle adjustment refines the focal length
-        opts.ba_refine_focal_length = bool(c.refine_focal)
-        opts.ba_refine_principal_point = False
-        opts.ba_refine_extra_params = False
-        opts.multiple_models = True
-        opts.min_model_size = c.min_model_size
-        opts.num_threads = c.num_threads
-        opts.random_seed = c.seed
-        opts.min_num_matches = c.min_num_matches
-        opts.mapper.init_min_num_inliers = max(15, int(round(c.init_min_num_inliers * seq_factor)))
-        opts.mapper.abs_pose_min_num_inliers = max(10, int(round(c.abs_pose_min_num_inliers * seq_factor)))
-        recs = {}
-        if c.mapper in ("incremental", "both"):
-            logger.info("%s: incremental mapping of %d frames (%s matching)", seq.seq_id, len(names), pairing)
-            recs = dict(pycolmap.incremental_mapping(db, img_dir, work / "models", opts) or {})
-        if c.mapper == "global" or (c.mapper == "both" and max((r.num_reg_images() for r in recs.values()),
-                                                                     default=0) < len(names)):
-            # global SfM (GLOMAP: rotation averaging, then positions): it needs no chain of three-view
-            # tracks from one image to the next, which a ring of widely spaced cameras does not have
-            gopts = pycolmap.GlobalPipelineOptions()
-            gopts.num_threads = c.num_threads
-            gopts.random_seed = c.seed
-            gopts.min_num_matches = c.min_num_matches
-            gopts.mapper.bundle_adjustment.refine_focal_length = bool(c.refine_focal)
-            gopts.mapper.bundle_adjustment.refine_extra_params = False
-            gopts.mapper.global_positioning.use_gpu = False
-            gopts.mapper.bundle_adjustment.ceres.use_gpu = False
-            logger.info("%s: global mapping of %d frames", seq.seq_id, len(names))
-            grecs = pycolmap.global_mapping(db, img_dir, work / "models_global", gopts) or {}
-            best_inc = max((r.num_reg_images() for r in recs.values()), default=0)
-            best_glob = max((r.num_reg_images() for r in grecs.values()), default=0)
-            if best_glob > best_inc:
-                recs = dict(grecs)
-                pairing += ", global mapper"
+        recs, pairing_used = self._map(seq, db, img_dir, work / "models", len(names), seq_factor, pairing)
         timings["mapping_s"] = time.perf_counter() - t0
+        largest = max((r.num_reg_images() for r in recs.values()), default=0)
+        if fallback_tracks and largest < AUTO_TRACKS_SHARE * len(names):
+            # auto: the descriptors left frames out (a texture-poor object), so the point tracks are added
+            # and the mapper runs again; the model that registers more frames wins
+            logger.info("%s [sfm]: %d/%d frames registered from the features alone: adding point tracks",
+                        seq.seq_id, largest, len(names))
+            pairing_tracks = self._add_tracks(seq, db, names, track_grey, track_masks, backend.name == "sift",
+                                              pairing, work, timings)
+            t0 = time.perf_counter()
+            recs2, pairing2 = self._map(seq, db, img_dir, work / "models_tracks", len(names), seq_factor,
+                                        pairing_tracks)
+            timings["mapping_tracks_s"] = time.perf_counter() - t0
+            if max((r.num_reg_images() for r in recs2.values()), default=0) > largest:
+                recs, pairing_used, use_tracks = recs2, pairing2, True
+        pairing = pairing_used
+        del track_grey, track_masks
         models, centres, depth_scales, cameras, tracks = [], [], [], [], []
         for rec in (recs or {}).values():
             poses = {}
@@ -362,7 +393,7 @@ class StructureFromMotion(PoseMethod):
                 "cameras": cameras,  # per model: the PINHOLE params fx, fy, cx, cy of each camera after mapping
                 "tracks_file": f"{work.name}/tracks.npz",  # beside the poses file: points and observations
                 "other_models": [{f: T.tolist() for f, T in m.items()} for m in models[1:]],
-                "features": backend.name, "mask_source": masks.source,
+                "features": backend.name, "point_tracks": use_tracks, "mask_source": masks.source,
                 "contrast_factor": round(seq_factor, 3),  # the thresholds' scale (1: ordinary contrast)
                 "timings": {k: round(v, 2) for k, v in timings.items()}}  # seconds per step
         if not models:
@@ -375,6 +406,79 @@ class StructureFromMotion(PoseMethod):
                         len(best), len(names))
         return PosesFile(seq.seq_id, self.name, {f: best.get(f) for f in seq.frame_ids}, False,
                          settings={"method": self.name, **c.to_dict(), "mask_source": masks.source}, info=info)
+
+    def _map(self, seq: Sequence, db: Path, img_dir: Path, models_dir: Path, num_frames: int, seq_factor: float,
+             pairing: str) -> tuple[dict, str]:
+        """COLMAP's mapper (incremental, global, or both) over the verified pairs of ``db``: its models by id,
+        and the pairing label (with the global mapper named when its model won)."""
+        pycolmap = _import_pycolmap()
+        c = self.conf
+        opts = pycolmap.IncrementalPipelineOptions()
+        # refine_focal: the intrinsics are a guess (a user's video): bundle adjustment refines the focal length
+        opts.ba_refine_focal_length = bool(c.refine_focal)
+        opts.ba_refine_principal_point = False
+        opts.ba_refine_extra_params = False
+        opts.multiple_models = True
+        opts.min_model_size = c.min_model_size
+        opts.num_threads = c.num_threads
+        opts.random_seed = c.seed
+        opts.min_num_matches = c.min_num_matches
+        opts.mapper.init_min_num_inliers = max(15, int(round(c.init_min_num_inliers * seq_factor)))
+        opts.mapper.abs_pose_min_num_inliers = max(10, int(round(c.abs_pose_min_num_inliers * seq_factor)))
+        recs = {}
+        if c.mapper in ("incremental", "both"):
+            logger.info("%s: incremental mapping of %d frames (%s matching)", seq.seq_id, num_frames, pairing)
+            recs = dict(pycolmap.incremental_mapping(db, img_dir, models_dir, opts) or {})
+        if c.mapper == "global" or (c.mapper == "both" and max((r.num_reg_images() for r in recs.values()),
+                                                                     default=0) < num_frames):
+            # global SfM (GLOMAP: rotation averaging, then positions): it needs no chain of three-view
+            # tracks from one image to the next, which a ring of widely spaced cameras does not have
+            gopts = pycolmap.GlobalPipelineOptions()
+            gopts.num_threads = c.num_threads
+            gopts.random_seed = c.seed
+            gopts.min_num_matches = c.min_num_matches
+            gopts.mapper.bundle_adjustment.refine_focal_length = bool(c.refine_focal)
+            gopts.mapper.bundle_adjustment.refine_extra_params = False
+            gopts.mapper.global_positioning.use_gpu = False
+            gopts.mapper.bundle_adjustment.ceres.use_gpu = False
+            logger.info("%s: global mapping of %d frames", seq.seq_id, num_frames)
+            grecs = pycolmap.global_mapping(db, img_dir, models_dir.with_name(models_dir.name + "_global"), gopts) or {}
+            best_inc = max((r.num_reg_images() for r in recs.values()), default=0)
+            best_glob = max((r.num_reg_images() for r in grecs.values()), default=0)
+            if best_glob > best_inc:
+                recs = dict(grecs)
+                pairing += ", global mapper"
+        return recs, pairing
+
+    def _add_tracks(self, seq: Sequence, db: Path, names: list[str], grey: list[np.ndarray],
+                    masks: list[np.ndarray | None], sift: bool, pairing: str, work: Path, timings: dict) -> str:
+        """Optical-flow point tracks (:mod:`showme.poses.features.tracks`) through the prepared frames,
+        their matches added to the database's for every pair :func:`image_pairs` makes, then every pair
+        verified again; returns the pairing label with the tracks named. The tracks are saved as
+        ``work/point_tracks.npz``."""
+        from showme.poses.features.colmap_db import add_tracks, image_pairs, verify
+        from showme.poses.features.tracks import TrackSettings, track_frames
+
+        c = self.conf
+        t0 = time.perf_counter()
+        tracks = track_frames(grey, masks, TrackSettings(**c.tracker))
+        tracks.save(work / "point_tracks.npz")
+        timings["track_s"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        pairs = image_pairs(len(names), c.exhaustive_max_frames, c.overlap)
+        gained = add_tracks(db, names, tracks, pairs, min_matches=c.verify_min_inliers)
+        # the descriptor matches of COLMAP's SIFT are judged as COLMAP's own matcher judges them (4 px, 15
+        # inliers); the learned route's with its stricter thresholds
+        if sift:
+            verified = verify(db, 4.0, 15, num_threads=c.num_threads, seed=c.seed)
+        else:
+            verified = verify(db, c.verify_max_error_px, c.verify_min_inliers, num_threads=c.num_threads,
+                              seed=c.seed, min_inlier_ratio=c.verify_min_inlier_ratio)
+        timings["track_verify_s"] = time.perf_counter() - t0
+        counts = [len(k) for k in tracks.keypoints]
+        logger.info("%s [sfm]: %d point tracks, %d points per frame (median), %d pairs gained matches, %d verified",
+                    seq.seq_id, tracks.num_tracks, int(np.median(counts)) if counts else 0, gained, verified)
+        return pairing + ", point tracks"
 
     def _sift_database(self, seq: Sequence, db: Path, img_dir: Path, mask_dir: Path, names: list[str],
                        factors: dict[str, float], use_masks: bool, timings: dict) -> str:

@@ -48,6 +48,11 @@ def reconstruct(sequence: str | Path | Sequence, poses: str | Path | PosesFile, 
     poses_path = None
     if isinstance(poses, str) and poses == "gt":
         poses = seq.gt_poses_file()
+        if poses.num_estimated == 0:
+            from showme.data import layout as L
+
+            raise ShowmeError("the sequence has no GT poses (icp_res/<frame>/f_trans.txt)", seq.path / L.POSES_DIR,
+                              "pass --poses POSES_FILE from `showme poses`, or add the icp_res/ folder")
     elif not isinstance(poses, PosesFile):
         poses_path = Path(poses)
         poses = read_poses(poses_path, expected_sequence=seq.seq_id)
@@ -59,6 +64,7 @@ def reconstruct(sequence: str | Path | Sequence, poses: str | Path | PosesFile, 
                 "poses_settings": poses.settings, "masks": masks, "max_views": max_views}
     sp = settings_path(out)
     check_writable(out.parent)
+    seq.check_sizes()  # frames, masks and intrinsics agree, before any work
     if out.is_file() and sp.is_file() and not force:
         try:
             old = json.loads(sp.read_text())

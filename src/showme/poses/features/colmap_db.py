@@ -129,3 +129,65 @@ def pairing_label(num_frames: int, exhaustive_max_frames: int, overlap: int) -> 
     if num_frames <= exhaustive_max_frames:
         return "exhaustive"
     return f"sequential (overlap {overlap}, quadratic)"
+
+
+def add_tracks(db_path: Path, names: list[str], tracks, pairs: list[tuple[int, int]], min_matches: int = 15) -> int:
+    """Append the points of ``tracks`` (:class:`~showme.poses.features.tracks.Tracks`, frame ``k`` the
+    image ``names[k]``) to the keypoints already in the database at ``db_path``, and their matches for
+    each of ``pairs`` (frame indices) to the pair's matches; every two-view geometry is cleared, so
+    that :func:`verify` judges each pair's matches together. A pair with fewer than ``min_matches``
+    track matches and none before gets none. Returns the number of pairs that gained matches.
+
+    COLMAP's SIFT keypoints have six columns (position and affine shape): a track point is written as a
+    circular one (``x, y, 1, 0, 0, 1``) in that case; learned keypoints have two.
+    """
+    import pycolmap
+
+    db = pycolmap.Database.open(str(db_path))
+    try:
+        ids = {im.name: im.image_id for im in db.read_all_images()}
+        image_ids = [ids[n] for n in names]
+        offsets = []
+        for k, image_id in enumerate(image_ids):
+            old = db.read_keypoints(image_id) if db.exists_keypoints(image_id) else np.zeros((0, 2), np.float32)
+            old = np.asarray(old, np.float32).reshape(len(old), -1) if len(old) else np.zeros((0, 2), np.float32)
+            kp = np.asarray(tracks.keypoints[k], np.float32) + 0.5
+            cols = old.shape[1] if len(old) else 2
+            new = np.zeros((len(kp), cols), np.float32)
+            new[:, :2] = kp
+            if cols == 6:
+                new[:, 2], new[:, 5] = 1.0, 1.0
+            offsets.append(len(old))
+            merged = np.ascontiguousarray(np.vstack([old, new]) if len(old) else new, np.float32)
+            if db.exists_keypoints(image_id):
+                db.update_keypoints(image_id, merged)
+            else:
+                db.write_keypoints(image_id, merged)
+        # every pair's matches read, the table cleared, then written again with the tracks' (rewriting
+        # one pair in place fails COLMAP's uniqueness constraint)
+        pair_ids, old_matches = db.read_all_matches()
+        existing = {}
+        for pid, m in zip(pair_ids, old_matches):
+            a, b = pycolmap.pair_id_to_image_pair(pid)
+            existing[(int(a), int(b))] = np.asarray(m, np.int64).reshape(-1, 2)
+        gained = 0
+        for k, l in pairs:
+            m = tracks.matches(k, l)
+            a, b = image_ids[k], image_ids[l]
+            if len(m) == 0:
+                continue
+            m = m + np.array([offsets[k], offsets[l]], np.int64)
+            if a > b:
+                a, b, m = b, a, m[:, ::-1]
+            old = existing.get((a, b), np.zeros((0, 2), np.int64))
+            if len(old) == 0 and len(m) < min_matches:
+                continue
+            existing[(a, b)] = unique_matches(np.vstack([old, m]))
+            gained += 1
+        db.clear_matches()
+        for (a, b), m in existing.items():
+            db.write_matches(a, b, np.ascontiguousarray(m, np.uint32))
+        db.clear_two_view_geometries()
+    finally:
+        db.close()
+    return gained
