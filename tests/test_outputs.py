@@ -69,3 +69,21 @@ def test_stage_commands_refuse_an_unwritable_folder_before_the_work(full_seq, tm
         estimate_poses(full_seq, "gt", blocker / "p.json")
     with pytest.raises(ShowmeError, match="output folder"):
         reconstruct(full_seq, "gt", "vh", blocker / "m.ply", {"resolution": 32})
+
+
+def test_a_killed_writer_leaves_no_litter_for_long(tmp_path):
+    """The temporary file of a process that no longer runs is removed by the next write of the same
+    output; another output's is left alone."""
+    import subprocess
+    import sys
+
+    from showme.outputs import write_text
+
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
+    pid = int(dead.stdout)
+    stale = tmp_path / f".out.{pid}.partial.txt"
+    stale.write_text("half")
+    other = tmp_path / f".other.{pid}.partial.txt"  # another output's: not this one's to remove
+    other.write_text("half")
+    write_text(tmp_path / "out.txt", "whole")
+    assert not stale.exists() and other.exists() and (tmp_path / "out.txt").read_text() == "whole"

@@ -35,6 +35,7 @@ def atomic_output(path: str | Path) -> Iterator[Path]:
         path.parent.mkdir(parents=True, exist_ok=True)
     except OSError as e:
         raise ShowmeError(f"cannot create the output folder ({e.strerror or e})", path.parent, WRITE_FIX) from None
+    _remove_stale_partials(path)
     tmp = path.with_name(f".{path.stem}.{os.getpid()}.partial{path.suffix}")
     try:
         yield tmp
@@ -45,6 +46,24 @@ def atomic_output(path: str | Path) -> Iterator[Path]:
     except BaseException:
         _remove(tmp)
         raise
+
+
+def _remove_stale_partials(path: Path) -> None:
+    """Remove the temporary files of ``path`` that a killed process left (its pid no longer runs): they
+    are never read, only litter."""
+    for tmp in path.parent.glob(f".{path.stem}.*.partial{path.suffix}"):
+        try:
+            pid = int(tmp.name[len(path.stem) + 2:].split(".", 1)[0])
+        except ValueError:
+            continue
+        if pid == os.getpid():
+            continue
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            _remove(tmp)
+        except (PermissionError, OSError):
+            pass
 
 
 def _remove(p: Path) -> None:

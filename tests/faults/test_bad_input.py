@@ -13,6 +13,8 @@ with a fix), never a traceback or a silent wrong result.
 | no icp_res/ folder | `reconstruct --poses gt` | the sequence has no GT poses (the icp_res folder) |
 | a path that does not exist | `validate` | no such folder (exit 2) |
 | Ctrl-C | any command | interrupted; the files already written are complete (exit 130) |
+| a corrupt frame, a broken intrinsics.json | `validate` | each listed once, each with a fix |
+| every mask empty | `validate` | every mask (N) is empty: no hand (1) or object (2) pixel |
 | homesh.obj cut at 40 random bytes | (the reader) | an error for at least 36 (measured 37); the rest log a warning |
 """
 
@@ -168,3 +170,37 @@ def test_an_interrupt_says_what_is_kept(monkeypatch, full_seq):
     r = runner.invoke(app, ["validate", str(full_seq)])
     assert r.exit_code == 130 and "Traceback" not in r.output
     assert "interrupted" in r.stderr and "complete" in r.stderr
+
+
+def _validate(path):
+    import json
+
+    r = runner.invoke(app, ["validate", str(path), "--json"])
+    assert "Traceback" not in r.output, r.output
+    return r.exit_code, json.loads(r.stdout)["sequences"][0]["problems"]
+
+
+def test_validate_lists_each_problem_once_with_a_fix(seq_copy):
+    """A corrupt frame is one problem (not also a 'mask without an RGB frame'), a bad intrinsics.json
+    one (not also 'not valid JSON'), and every problem says how to fix it."""
+    fid = seq_copy.frame_ids[1]
+    seq_copy.rgb_path(fid).write_bytes(b"not a png")
+    (seq_copy.path / "intrinsics.json").write_text("{ broken")
+    code, problems = _validate(seq_copy.path)
+    assert code == 1
+    files = [p["file"] for p in problems]
+    assert files.count(str(seq_copy.path / "intrinsics.json")) == 1, problems
+    assert str(seq_copy.rgb_path(fid)) in files
+    assert not any("mask without an RGB frame" in p["problem"] for p in problems), problems
+    assert all("fix:" in p["problem"] for p in problems), problems
+
+
+def test_validate_finds_masks_that_are_all_empty(seq_copy):
+    for fid in seq_copy.frame_ids:
+        path = seq_copy.path / "masks" / f"{fid}.png"
+        if path.is_file():
+            with Image.open(path) as im:
+                size = im.size
+            Image.fromarray(np.zeros(size[::-1], np.uint8)).save(path)
+    code, problems = _validate(seq_copy.path)
+    assert code == 1 and any("every mask" in p["problem"] and "is empty" in p["problem"] for p in problems), problems

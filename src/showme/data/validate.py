@@ -11,7 +11,7 @@ import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
-
+import numpy as np
 
 from showme.data import layout as L
 from showme.data.images import image_size, read_depth, read_label_mask, read_rgb
@@ -33,8 +33,12 @@ class ValidationReport:
     def ok(self) -> bool:
         return not self.problems
 
-    def add(self, path: Path | str, message: str) -> None:
-        self.problems.append((str(path), message))
+    def add(self, path: Path | str, message: str, fix: str = "") -> None:
+        self.problems.append((str(path), message + (f"; fix: {fix}" if fix else "")))
+
+    def has(self, path: Path | str) -> bool:
+        """Whether a problem of ``path`` is already listed."""
+        return any(f == str(path) for f, _ in self.problems)
 
     def add_error(self, err: ShowmeError) -> None:
         self.problems.append((str(err.path) if err.path else str(self.path), err.problem +
@@ -46,11 +50,12 @@ def validate_sequence(seq: Sequence, decode_images: bool = True) -> ValidationRe
     (slower, finds truncated PNGs); otherwise only headers are read."""
     rep = ValidationReport(seq.seq_id, seq.path)
     if not (seq.path / L.RGB_DIR).is_dir():
-        rep.add(seq.path / L.RGB_DIR, "missing rgb/ folder")
+        rep.add(seq.path / L.RGB_DIR, "missing rgb/ folder", "put the frames in rgb/ as <10 digits>.png")
     elif not seq.frame_ids:
-        rep.add(seq.path / L.RGB_DIR, "no frames named <10 digits>.png")
+        rep.add(seq.path / L.RGB_DIR, "no frames named <10 digits>.png", "name the frames 0000000000.png, ...")
     if not (seq.path / L.POSES_DIR).is_dir():
-        rep.add(seq.path / L.POSES_DIR, "missing icp_res/ folder (no GT poses)")
+        rep.add(seq.path / L.POSES_DIR, "missing icp_res/ folder (no GT poses)",
+                "add icp_res/<frame>/f_trans.txt to evaluate poses (or run `showme annotate`)")
 
     # intrinsics
     try:
@@ -74,13 +79,15 @@ def validate_sequence(seq: Sequence, decode_images: bool = True) -> ValidationRe
     if sizes:
         for fid, s in sizes.items():
             if s != common:
-                rep.add(seq.rgb_path(fid), f"frame is {s[0]}x{s[1]}, the others are {common[0]}x{common[1]}")
+                rep.add(seq.rgb_path(fid), f"frame is {s[0]}x{s[1]}, the others are {common[0]}x{common[1]}",
+                        f"resize it to {common[0]}x{common[1]} (or delete it)")
         try:
             if not seq.has_per_frame_intrinsics:
                 intr = seq.intrinsics()
                 if (intr.width, intr.height) != common and seq.intrinsics_source == "intrinsics.json":
                     rep.add(seq.path / L.INTRINSICS,
-                            f"intrinsics are for {intr.width}x{intr.height}, frames are {common[0]}x{common[1]}")
+                            f"intrinsics are for {intr.width}x{intr.height}, frames are {common[0]}x{common[1]}",
+                            f"write the intrinsics of the {common[0]}x{common[1]} frames")
         except ShowmeError:
             pass
 
@@ -100,7 +107,8 @@ def validate_sequence(seq: Sequence, decode_images: bool = True) -> ValidationRe
         p = seq.mesh_path(which)
         if not p.is_file():
             if required:
-                rep.add(p, "missing hand-object GT scan (needed to evaluate reconstructions)")
+                rep.add(p, "missing hand-object GT scan (needed to evaluate reconstructions)",
+                        "add gt_mesh/ho/homesh.obj, or evaluate poses only")
             continue
         try:
             if which == "obj":
@@ -121,16 +129,24 @@ def validate_sequence(seq: Sequence, decode_images: bool = True) -> ValidationRe
         seq.meta
     except ShowmeError as e:
         rep.add_error(e)
-    for fid in L.list_frame_files(seq.path / L.MASKS_DIR, ".png"):
+    mask_ids = L.list_frame_files(seq.path / L.MASKS_DIR, ".png")
+    labelled = 0
+    frame_ids = set(seq.frame_ids)
+    for fid in mask_ids:
         p = L.mask_path(seq.path, fid)
         try:
             m = read_label_mask(p)
+            labelled += bool(np.isin(m, (L.LABEL_HAND, L.LABEL_OBJECT)).any())
             if common and (m.shape[1], m.shape[0]) != common:
-                rep.add(p, f"mask is {m.shape[1]}x{m.shape[0]}, frames are {common[0]}x{common[1]}")
-            if fid not in sizes:
-                rep.add(p, "mask without an RGB frame")
+                rep.add(p, f"mask is {m.shape[1]}x{m.shape[0]}, frames are {common[0]}x{common[1]}",
+                        f"regenerate it at {common[0]}x{common[1]} (or delete it)")
+            if fid not in frame_ids:  # the frame's file is missing, not merely unreadable (listed above)
+                rep.add(p, "mask without an RGB frame", "delete the mask or add the frame")
         except ShowmeError as e:
             rep.add_error(e)
+    if mask_ids and not labelled and not rep.has(seq.path / L.MASKS_DIR):
+        rep.add(seq.path / L.MASKS_DIR, f"every mask ({len(mask_ids)}) is empty: no hand (1) or object (2) pixel",
+                "regenerate the masks, or delete masks/ to let the methods estimate them")
     if seq.has_depth:
         for fid in seq.frame_ids:
             p = seq.depth_path(fid)
@@ -139,7 +155,8 @@ def validate_sequence(seq: Sequence, decode_images: bool = True) -> ValidationRe
             try:
                 d = read_depth(p)
                 if common and (d.shape[1], d.shape[0]) != common:
-                    rep.add(p, f"depth is {d.shape[1]}x{d.shape[0]}, frames are {common[0]}x{common[1]}")
+                    rep.add(p, f"depth is {d.shape[1]}x{d.shape[0]}, frames are {common[0]}x{common[1]}",
+                            f"write the depth at {common[0]}x{common[1]}")
             except ShowmeError as e:
                 rep.add_error(e)
     for fid in L.list_frame_files(seq.path / L.JOINTS_DIR, ".json"):
@@ -148,10 +165,12 @@ def validate_sequence(seq: Sequence, decode_images: bool = True) -> ValidationRe
         except ShowmeError as e:
             rep.add_error(e)
     for p in sorted(seq.path.glob("*.json")):
+        if rep.has(p):  # its reader said so already (intrinsics.json, meta.json)
+            continue
         try:
             json.loads(p.read_text())
         except (json.JSONDecodeError, UnicodeDecodeError):
-            rep.add(p, "not valid JSON")
+            rep.add(p, "not valid JSON", "fix or delete the file")
     return rep
 
 

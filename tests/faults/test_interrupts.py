@@ -1,0 +1,91 @@
+"""Interrupts during a run and during the write of its output: the next run never reuses a partial
+file, and ends with the result of an uninterrupted run.
+
+`showme reconstruct --method vh --force` over an existing mesh is started 20 times (4 in the quick
+suite) and stopped at a
+seeded random moment (SIGKILL and SIGINT in turn) between the first third of a run and a little past
+its end; in the child the rename that puts a written file in place is slowed down (0.4 s), so that
+many stops land while a file is written. After each stop, the mesh on disk must be one the next run
+would reuse only if it is whole (its settings record matches its size and digest, and it is the
+mesh of an uninterrupted run); a run without --force at the end gives that mesh.
+"""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+CHILD = r"""
+import os, sys, time
+import showme.outputs as outputs
+real = os.replace
+def slow_replace(a, b):  # the written file waits before it is put in place: a stop can land in between
+    time.sleep(float(os.environ["SHOWME_TEST_SLOW_RENAME_S"]))
+    real(a, b)
+outputs.os.replace = slow_replace
+from showme.cli import app
+app(sys.argv[1:], prog_name="showme")
+"""
+
+
+def _start(args, slow_s):
+    env = {**os.environ, "SHOWME_TEST_SLOW_RENAME_S": str(slow_s)}
+    return subprocess.Popen([sys.executable, "-c", CHILD, *map(str, args)], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def _reusable_mesh(out):
+    """The mesh the next run would reuse (the settings record marks it and its file matches), or None."""
+    from showme.outputs import matches_record
+    from showme.recon.run import settings_path
+
+    sp = settings_path(out)
+    if not (out.is_file() and sp.is_file()):
+        return None
+    try:
+        record = json.loads(sp.read_text())
+    except ValueError:
+        return None
+    return out if matches_record(out, record.get("mesh_file")) else None
+
+
+@pytest.mark.parametrize("repetitions", [4, pytest.param(20, marks=pytest.mark.slow)])
+def test_stops_during_the_run_and_the_write_never_leave_a_reusable_partial(full_seq, tmp_path, repetitions):
+    from showme.data.meshes import load_geometry
+
+    out = tmp_path / "mesh.ply"
+    args = ["reconstruct", full_seq, "--poses", "gt", "--method", "vh", "--out", out, "--force"]
+    t0 = time.perf_counter()
+    ref = _start(args, 0.4)
+    assert ref.wait(timeout=300) == 0, ref.stderr.read()
+    duration = time.perf_counter() - t0
+    reference = load_geometry(out, units="none")
+    rng = np.random.default_rng(7)
+    stopped, reusable_after = 0, 0
+    for k in range(repetitions):
+        proc = _start(args, 0.4)
+        time.sleep(float(rng.uniform(0.35, 1.1)) * duration)
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGKILL if k % 2 == 0 else signal.SIGINT)
+            stopped += 1
+        rc = proc.wait(timeout=300)
+        err = proc.stderr.read()
+        assert "Traceback" not in err, err
+        if rc == 130:
+            assert "interrupted" in err
+        mesh = _reusable_mesh(out)
+        if mesh is not None:  # what the next run would reuse is whole: the mesh of an uninterrupted run
+            reusable_after += 1
+            got = load_geometry(mesh, units="none")
+            assert len(got.faces) == len(reference.faces) and np.allclose(got.vertices, reference.vertices)
+    assert stopped >= 0.6 * repetitions, stopped
+    final = subprocess.run([sys.executable, "-m", "showme", *map(str, args[:-1])], capture_output=True, text=True,
+                           timeout=300)
+    assert final.returncode == 0, final.stderr
+    got = load_geometry(out, units="none")
+    assert len(got.faces) == len(reference.faces) and np.allclose(got.vertices, reference.vertices)
