@@ -14,6 +14,9 @@
   within ``verify_max_error_px`` making ``verify_min_inlier_ratio`` of its matches: between distant
   frames a learned matcher's mutual nearest neighbours are mostly wrong, and at 4 px a fundamental
   matrix fits most of them;
+- ``tracks``: optical-flow point tracks through the video (:mod:`showme.poses.features.tracks`) added
+  to the database's keypoints and matches, every pair verified again (``on``; ``auto``: only when the
+  features alone register under :data:`AUTO_TRACKS_SHARE` of the frames, the mapper then run again);
 - exhaustive matching for short sequences (up to ``exhaustive_max_frames``), else sequential matching
   with ``overlap`` neighbours (plus quadratic overlap); loop detection is off (it needs a vocabulary
   file from the internet);
@@ -241,8 +244,8 @@ class SfmSettings(MaskSettings):
     max_matches_per_pair: int = setting(200, "learned backends: matches written per pair (a seeded subset; 0: all)")
     contrast_adapt: bool = setting(True, "scale the thresholds with each image's contrast")
     tracks: Literal["auto", "on", "off"] = setting(
-        "off", "optical-flow point tracks added to the feature matches (auto: on a video, not on a static "
-        "multi-camera scene)")
+        "off", "optical-flow point tracks added to the feature matches (auto: on a video when the features "
+        "alone register under 95% of the frames; never on a static multi-camera scene)")
     tracker: dict = setting({}, "the point tracker's settings over its defaults (showme.poses.features.tracks)")
 
     def check(self) -> None:
