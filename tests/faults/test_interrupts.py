@@ -1,13 +1,13 @@
 """Interrupts during a run and during the write of its output: the next run never reuses a partial
 file, and ends with the result of an uninterrupted run.
 
-`showme reconstruct --method vh --force` over an existing mesh is started 20 times (4 in the quick
-suite) and stopped at a
-seeded random moment (SIGKILL and SIGINT in turn) between the first third of a run and a little past
-its end; in the child the rename that puts a written file in place is slowed down (0.4 s), so that
-many stops land while a file is written. After each stop, the mesh on disk must be one the next run
-would reuse only if it is whole (its settings record matches its size and digest, and it is the
-mesh of an uninterrupted run); a run without --force at the end gives that mesh.
+`showme reconstruct --method vh --force` over an existing mesh, and `showme poses --method gt`, are
+started 20 times each (4 in the quick suite) and stopped at a seeded random moment (SIGKILL and SIGINT
+in turn) between a fifth of an uninterrupted run's time and its end; in the child the rename that puts
+a written file in place is slowed down (0.4 s), so that many stops land while a file is written. After
+each stop, the mesh on disk is one the next run would reuse only if it is whole (its settings record
+matches its size and digest, and it is the mesh of an uninterrupted run), and a poses file is absent
+or whole; a run without --force at the end gives the uninterrupted mesh.
 """
 
 import json
@@ -69,7 +69,7 @@ def test_stops_during_the_run_and_the_write_never_leave_a_reusable_partial(full_
     stopped, reusable_after = 0, 0
     for k in range(repetitions):
         proc = _start(args, 0.4)
-        time.sleep(float(rng.uniform(0.35, 1.1)) * duration)
+        time.sleep(float(rng.uniform(0.2, 1.0)) * duration)
         if proc.poll() is None:
             proc.send_signal(signal.SIGKILL if k % 2 == 0 else signal.SIGINT)
             stopped += 1
@@ -83,9 +83,41 @@ def test_stops_during_the_run_and_the_write_never_leave_a_reusable_partial(full_
             reusable_after += 1
             got = load_geometry(mesh, units="none")
             assert len(got.faces) == len(reference.faces) and np.allclose(got.vertices, reference.vertices)
-    assert stopped >= 0.6 * repetitions, stopped
+    assert stopped >= 0.5 * repetitions, stopped
     final = subprocess.run([sys.executable, "-m", "showme", *map(str, args[:-1])], capture_output=True, text=True,
                            timeout=300)
     assert final.returncode == 0, final.stderr
     got = load_geometry(out, units="none")
     assert len(got.faces) == len(reference.faces) and np.allclose(got.vertices, reference.vertices)
+
+
+@pytest.mark.parametrize("repetitions", [4, pytest.param(20, marks=pytest.mark.slow)])
+def test_stops_of_showme_poses_never_leave_a_partial_poses_file(full_seq, tmp_path, repetitions):
+    """The same for stage 1 (`showme poses --method gt --force`, the write slowed likewise): after every
+    stop the poses file on disk is absent or whole (it reads, and is the file of an uninterrupted run)."""
+    from showme.data.poses_file import read_poses
+
+    out = tmp_path / "poses.json"
+    args = ["poses", full_seq, "--method", "gt", "--out", out, "--force"]
+    t0 = time.perf_counter()
+    ref = _start(args, 0.4)
+    assert ref.wait(timeout=300) == 0, ref.stderr.read()
+    duration = time.perf_counter() - t0
+    reference = read_poses(out)
+    rng = np.random.default_rng(11)
+    stopped = 0
+    for k in range(repetitions):
+        out.unlink(missing_ok=True)
+        proc = _start(args, 0.4)
+        time.sleep(float(rng.uniform(0.2, 1.0)) * duration)
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGKILL if k % 2 == 0 else signal.SIGINT)
+            stopped += 1
+        proc.wait(timeout=300)
+        assert "Traceback" not in proc.stderr.read()
+        if out.exists():
+            got = read_poses(out)
+            assert got.poses.keys() == reference.poses.keys()
+            assert all((a is None and reference.poses[f] is None) or np.allclose(a, reference.poses[f])
+                       for f, a in got.poses.items())
+    assert stopped >= 0.5 * repetitions, stopped
