@@ -51,13 +51,12 @@ print("RESULT " + json.dumps({"registered": pf.num_estimated, "frames": len(seq)
 
 def variant_settings(variant: str) -> dict:
     """The ``sfm`` settings of a ``--backends`` entry: ``NAME`` is ``{"features": NAME}``, and
-    ``NAME:key=value:...`` sets more (``auto:tracks=off``: the default backend without point tracks)."""
+    ``NAME:key=value:...`` sets more, read as ``--set`` reads them (``auto:tracks=off``: the default
+    backend without point tracks)."""
+    from showme.cli import _parse_settings
+
     name, *rest = variant.split(":")
-    conf = {"features": name}
-    for item in rest:
-        key, _, value = item.partition("=")
-        conf[key] = json.loads(value) if value[:1] in "[{0123456789-" or value in ("true", "false") else value
-    return conf
+    return {"features": name, **_parse_settings(rest)}
 
 
 def run_one(seq_dir: Path, backend: str, out: Path) -> dict:

@@ -144,7 +144,7 @@ def validate_sequence(seq: Sequence, decode_images: bool = True) -> ValidationRe
                 rep.add(p, "mask without an RGB frame", "delete the mask or add the frame")
         except ShowmeError as e:
             rep.add_error(e)
-    if mask_ids and not labelled and not rep.has(seq.path / L.MASKS_DIR):
+    if mask_ids and not labelled:
         rep.add(seq.path / L.MASKS_DIR, f"every mask ({len(mask_ids)}) is empty: no hand (1) or object (2) pixel",
                 "regenerate the masks, or delete masks/ to let the methods estimate them")
     if seq.has_depth:

@@ -100,15 +100,6 @@ def sfm_features(seq: Sequence, features: str) -> str:
 AUTO_TRACKS_SHARE = 0.95
 
 
-def sfm_tracks(seq: Sequence, tracks: str) -> bool:
-    """Whether ``sfm`` may add optical-flow point tracks: ``on``, or ``auto`` on a video (consecutive
-    frames close together), not on a static multi-camera scene (:func:`is_static_rig`); with ``auto``
-    they are added only when the features alone register under :data:`AUTO_TRACKS_SHARE` of the frames."""
-    if tracks == "auto":
-        return not is_static_rig(seq)
-    return tracks == "on"
-
-
 #: median absolute Laplacian (grey levels, after the contrast normalisation) of a frame with ordinary
 #: texture: the synthetic bench frames measure 14-17 on the hand-object, the dark real Robovision scenes 3.5-3.8
 REFERENCE_TEXTURE = 12.0
@@ -308,8 +299,9 @@ class StructureFromMotion(PoseMethod):
         if static_filter and masks.source != "none":
             grey = np.stack([cv2.cvtColor(seq.rgb(f), cv2.COLOR_RGB2GRAY) for f in seq.frame_ids])
         use_tracks = c.tracks == "on"
-        # auto: on a video, the tracks are added when the features alone leave frames out
-        fallback_tracks = c.tracks == "auto" and sfm_tracks(seq, "auto")
+        # auto: on a video (not a static multi-camera scene), the tracks are added when the features alone
+        # register under AUTO_TRACKS_SHARE of the frames
+        fallback_tracks = c.tracks == "auto" and not is_static_rig(seq)
         if (use_tracks or fallback_tracks) and masks.source == "none":
             # over the whole frame they would follow the still background
             if use_tracks:

@@ -128,7 +128,7 @@ def track_frames(grey: list[np.ndarray], masks: list[np.ndarray | None],
             # contour) ends its track there
             ok = np.ones(len(live), bool)
             for d in s.check_gaps:
-                if d > len(grey_hist) or d > hist.shape[1]:
+                if d > len(grey_hist):
                     continue
                 sel = np.nonzero(~np.isnan(hist[:, d - 1, 0]))[0]
                 if not len(sel):
@@ -140,8 +140,6 @@ def track_frames(grey: list[np.ndarray], masks: list[np.ndarray | None],
                 # a direct track that fails (the view changed too much over d frames) says nothing of drift
                 ok[sel[(st3.ravel() == 1) & (dev > s.max_gap_px)]] = False
             live, ids, hist = live[ok], ids[ok], hist[ok]
-        else:
-            live, ids, hist = live[:0], ids[:0], hist[:0]
         free = (np.ones(g.shape, np.uint8) if m is None else m.astype(np.uint8)) * 255
         for x, y in np.round(live).astype(int):
             cv2.circle(free, (int(x), int(y)), s.min_distance_px, 0, -1)
