@@ -1,5 +1,10 @@
-"""The HTML page of ``showme run``: input frames with their masks, the camera path, turntable renders,
-and what each stage did (``OUT/index.html``, images in ``OUT/figures/``, opens from disk)."""
+"""The HTML page of ``showme run`` (``OUT/index.html``, opens from disk with no server or network).
+
+From the top: a verdict (frames posed and how, the mesh, the quality this route measured on the bench,
+and how well the mesh's outline agrees with the masks), the mesh and the camera path in an interactive
+3D view (:mod:`showme.run.scene3d`), what each stage did in words, then the figures (frames and
+masks, the camera path, turntable renders; ``OUT/figures/``).
+"""
 
 from __future__ import annotations
 
@@ -8,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from showme.errors import ShowmeError
 from showme.outputs import write_text
 
 
@@ -19,14 +25,118 @@ def _mask_overlay(rgb: np.ndarray, mask: np.ndarray | None) -> np.ndarray:
     return out.clip(0, 255).astype(np.uint8)
 
 
+# what each route measured on the 12 synthetic `--preset bench` sequences (docs/benchmarks.md, 2026-12-16):
+# the share of frame pairs whose relative pose is within 5 cm and 10 degrees
+ROUTE_QUALITY = {
+    "rgbd-odometry": "with depth this route posed 100% of frame pairs within 5 cm & 10° on the 12 synthetic "
+                     "bench sequences",
+    "sfm": "without depth this route posed 50.7% of frame pairs within 5 cm & 10° on the 12 synthetic bench "
+           "sequences (texture-poor and small objects are the hard ones): check the camera path for jumps",
+}
+
+
+def _method_words(name: str) -> str:
+    """The registry's one-line summary of a stage-1 or stage-2 method (or preset) name."""
+    from showme.poses.base import REGISTRY as POSES
+    from showme.recon.base import REGISTRY as RECON
+
+    for reg in (POSES, RECON):
+        try:
+            cls, _ = reg.resolve(name)
+        except ShowmeError:  # not a name of this registry
+            continue
+        return f"{name} ({cls.summary})"
+    return name
+
+
+def stage_sentence(name: str, st: dict, poses_info: dict | None = None) -> str:
+    """What stage ``name`` of the run did, in words, from its record ``st`` (``run.json``)."""
+    status = st.get("status", "")
+    if status == "failed":
+        return f"Failed: {st.get('error', 'no message')}."
+    if status != "done":
+        return f"Not run ({status or 'not reached'})."
+    if name == "import":
+        dropped = st.get("dropped_blurry", 0)
+        return (f"{st.get('frames')} frames taken from the {st.get('kind', 'input')}"
+                + (f"; {dropped} blurry frame(s) left out" if dropped else "") + ".")
+    if name == "masks":
+        out = f"Hand-object masks from the {st.get('source', 'sequence')}"
+        if st.get("sleeve_rgb"):
+            out += " (sleeve colour RGB " + ", ".join(str(int(round(c))) for c in st["sleeve_rgb"]) + ")"
+        if st.get("mean_area") is not None:
+            out += f"; they cover {100 * st['mean_area']:.1f}% of a frame on average"
+        if st.get("empty"):
+            out += f", {st['empty']} frame(s) have none"
+        if st.get("hand_check") is not None:
+            out += f"; the hand detector saw a hand in {st['hand_check']} of 15 frames spread over the video"
+        return out + "."
+    if name == "intrinsics":
+        return (f"Camera: {st.get('source', '')}; fx {st.get('fx', 0):.1f} px, fy {st.get('fy', 0):.1f} px, "
+                f"principal point ({st.get('cx', 0):.1f}, {st.get('cy', 0):.1f}).")
+    if name == "poses":
+        out = f"{st.get('posed')} of {st.get('frames')} frames posed by {_method_words(st.get('method', ''))}"
+        info = poses_info or {}
+        if info.get("backbone"):
+            parts = []
+            if info["backbone"] == "rgbd-odometry":
+                parts.append("RGB-D odometry as the backbone")
+            else:
+                parts.append("SfM as the backbone" + (f" ({info['sfm_features']})" if info.get("sfm_features") else ""))
+            if info.get("sfm_frames"):
+                parts.append(f"{info['sfm_frames']} frames from SfM models")
+            if info.get("hand_frames"):
+                parts.append(f"{info['hand_frames']} from the hand's motion")
+            out += ": " + ", ".join(parts)
+        out += "; " + ("metric scale" if st.get("metric_scale") else "scale unknown (units arbitrary)")
+        return out + "."
+    if name in ("mesh", "preview"):
+        return (f"{'Preview' if name == 'preview' else 'Mesh'} by {_method_words(st.get('method', ''))}: "
+                f"{st.get('faces', 0):,} faces, in {'metres' if st.get('units') == 'm' else 'arbitrary units'}.")
+    if name == "report":
+        return "This page."
+    return ", ".join(f"{a}: {b}" for a, b in st.items() if a not in ("status", "seconds", "key"))
+
+
+def verdict(record: dict, poses_info: dict, agreement: dict | None) -> str:
+    """The page's opening sentences: frames posed and how, the mesh, the expected quality."""
+    st = record["stages"]
+    poses, mesh = st.get("poses", {}), st.get("mesh", {})
+    out = []
+    if poses.get("status") == "done":
+        n, total = poses.get("posed", 0), poses.get("frames", 0)
+        out.append(f"{'All' if n == total else n} {'' if n == total else 'of '}{total} frames posed"
+                   f" by {poses.get('method')}.")
+    if mesh.get("status") == "done":
+        out.append(f"Mesh by {mesh.get('method')}: {mesh.get('faces', 0):,} faces, "
+                   f"{'in metres' if mesh.get('units') == 'm' else 'in arbitrary units (no metric scale)'}.")
+    else:
+        out.append("No mesh: the mesh stage did not finish (see the stages below).")
+    quality = ROUTE_QUALITY.get(poses_info.get("backbone", ""))
+    if quality:
+        out.append("Expected quality: " + quality + ".")
+    if agreement and agreement.get("median_iou") is not None:
+        iou = agreement["median_iou"]
+        word = "good" if iou >= 0.85 else "fair" if iou >= 0.7 else "poor"
+        out.append(f"The mesh's outline agrees with the masks {word}ly (median IoU {iou:.2f} over "
+                   f"{agreement['frames']} frames, lowest {agreement['min_iou']:.2f}); a low value means the "
+                   f"poses or the masks are off." if word != "good" else
+                   f"The mesh's outline matches the masks (median IoU {iou:.2f} over {agreement['frames']} frames, "
+                   f"lowest {agreement['min_iou']:.2f}).")
+    return " ".join(out)
+
+
 def write_page(out: Path, seq, poses_path: Path, record: dict) -> Path:
-    """Write ``out/index.html`` and its figures; returns the page's path."""
+    """Write ``out/index.html``, its figures (``out/figures/``) and its 3D view (``out/viewer/``);
+    returns the page's path."""
     import trimesh
     from PIL import Image
 
     from showme.data.poses_file import read_poses
+    from showme.evaluate.silhouette import silhouette_agreement
     from showme.report.plots import plot_camera_paths
     from showme.run.colour import turntable
+    from showme.run.scene3d import view_html, write_viewer
 
     fig = out / "figures"
     fig.mkdir(exist_ok=True)
@@ -51,6 +161,7 @@ def write_page(out: Path, seq, poses_path: Path, record: dict) -> Path:
     images = [("frames_masks.png", "frames (top) and the hand-object masks used (bottom, red)")]
     if (fig / "camera_path.png").is_file():
         images.append(("camera_path.png", f"the estimated camera path ({pf.method})"))
+    view, agreement = "", None
     for name in ("mesh", "preview"):
         st = record["stages"].get(name, {})
         if st.get("status") == "done":
@@ -61,10 +172,14 @@ def write_page(out: Path, seq, poses_path: Path, record: dict) -> Path:
             Image.fromarray(turntable(mesh, colours)).save(fig / f"turntable_{name}.png")
             images.append((f"turntable_{name}.png", f"turntable of the {name} ({st['method']}, {st['faces']} faces, "
                                                      f"units: {st['units']})"))
-    rows = "".join(f"<tr><td>{html.escape(k)}</td><td>{html.escape(v.get('status', ''))}</td><td>"
-                   f"{html.escape(str(v.get('seconds', '')))}</td><td>"
-                   + html.escape(", ".join(f"{a}: {b}" for a, b in v.items() if a not in ("status", "seconds")))
-                   + "</td></tr>" for k, v in record["stages"].items())
+            if not view:  # the delivered mesh, else the preview
+                units = "metres" if st.get("units") == "m" else "arbitrary units"
+                write_viewer(out, mesh, pf.poses, units)
+                view = view_html(units)
+                agreement = silhouette_agreement(mesh, pf.poses, seq.mask, seq.intrinsics)
+    info = pf.info or {}
+    rows = "".join(f"<tr><td>{html.escape(k)}</td><td>{html.escape(stage_sentence(k, v, info))}</td>"
+                   f"<td>{html.escape(str(v.get('seconds', '')))}</td></tr>" for k, v in record["stages"].items())
     body = "".join(f"<figure><img src='figures/{html.escape(n)}' alt='{html.escape(n)}'><figcaption>"
                    f"{html.escape(c)}</figcaption></figure>" for n, c in images)
     page = out / "index.html"
@@ -72,10 +187,14 @@ def write_page(out: Path, seq, poses_path: Path, record: dict) -> Path:
         "<!doctype html><html><head><meta charset='utf-8'><title>showme run</title><style>"
         "body{font-family:system-ui,sans-serif;margin:2em;max-width:1500px}img{max-width:100%;border:1px solid #ddd}"
         "table{border-collapse:collapse}td,th{border:1px solid #bbb;padding:3px 8px;font-size:13px;text-align:left}"
-        "figure{margin:1em 0}</style></head><body><h1>showme run</h1>"
+        "figure{margin:1em 0}.view3d{width:100%;height:520px;border:1px solid #ddd;background:#f2f2f2}"
+        ".verdict{font-size:16px;max-width:1100px}.hint{color:#555;font-size:13px}</style></head><body>"
+        "<h1>showme run</h1>"
+        f"<p class='verdict'>{html.escape(verdict(record, info, agreement))}</p>"
+        f"{view}"
         f"<p>Input: <code>{html.escape(str(record['stages'].get('import', {}).get('sequence', '')))}</code>. "
         f"Mesh: <a href='mesh.ply'>mesh.ply</a>, <a href='mesh.glb'>mesh.glb</a>; poses: "
         f"<a href='{html.escape(poses_path.name)}'>{html.escape(poses_path.name)}</a>.</p>"
-        "<h2>Stages</h2><table><tr><th>stage</th><th>status</th><th>seconds</th><th>details</th></tr>"
+        "<h2>What each stage did</h2><table><tr><th>stage</th><th>what it did</th><th>seconds</th></tr>"
         f"{rows}</table><h2>Figures</h2>{body}</body></html>")
     return page
