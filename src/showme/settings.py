@@ -49,6 +49,7 @@ class Settings:
     """
 
     owner: typing.ClassVar[str] = ""
+    key_prefix: typing.ClassVar[str] = ""  # how the keys are written on the command line (settings nested in a method's)
 
     def __post_init__(self) -> None:
         hints = _hints(type(self))
@@ -56,8 +57,9 @@ class Settings:
             value = getattr(self, f.name)
             tp = hints[f.name]
             if not _matches(value, tp):
-                raise ShowmeError(f"{self.owner or type(self).__name__}: setting '{f.name}' must be {describe_type(tp)}, "
-                                  f"not {value!r}", None, f"e.g. --set {f.name}={_example(f, tp)}")
+                key = self.key_prefix + f.name
+                raise ShowmeError(f"{self.owner or type(self).__name__}: setting '{key}' must be {describe_type(tp)}, "
+                                  f"not {value!r}", None, f"e.g. --set {key}={_example(f, tp)}")
         self.check()
 
     def check(self) -> None:
@@ -65,8 +67,8 @@ class Settings:
 
     def fail(self, key: str, must: str, fix: str | None = None) -> None:
         """Raise the one-line error of a wrong ``key``: ``<owner>: setting '<key>' must be <must>``."""
-        raise ShowmeError(f"{self.owner or type(self).__name__}: setting '{key}' must be {must}, "
-                          f"not {getattr(self, key)!r}", None, fix or f"change --set {key}=...")
+        raise ShowmeError(f"{self.owner or type(self).__name__}: setting '{self.key_prefix}{key}' must be {must}, "
+                          f"not {getattr(self, key)!r}", None, fix or f"change --set {self.key_prefix}{key}=...")
 
     def check_overrides(self, key: str, overrides: dict, exclude: tuple[str, ...] = ()) -> None:
         """``overrides`` (the dict setting ``key``: settings of a stage or a pass) must name settings of
@@ -93,7 +95,7 @@ class Settings:
         for key, value in overrides.items():
             head, _, rest = str(key).partition(".")
             if head not in names:
-                raise ShowmeError(f"{cls.owner or cls.__name__}: unknown setting '{key}'", None,
+                raise ShowmeError(f"{cls.owner or cls.__name__}: unknown setting '{cls.key_prefix}{key}'", None,
                                   f"use one of {', '.join(sorted(names))} (`showme methods {cls.owner}` lists them)")
             if not rest:
                 values[head] = copy.deepcopy(value)

@@ -86,7 +86,7 @@ def test_the_drift_check_ends_tracks_that_slide(plain_cube):
         return float(np.mean(np.concatenate(errs) > 2.0))
 
     checked, _ = _tracks(plain_cube)
-    unchecked, _ = _tracks(plain_cube, TrackSettings(check_gaps=(), max_fb_px=1.0))
+    unchecked, _ = _tracks(plain_cube, TrackSettings(check_gaps=[], max_fb_px=1.0))
     assert np.mean(unchecked.lengths()) > np.mean(checked.lengths())
     assert share_off(checked) < share_off(unchecked)
 
@@ -169,11 +169,11 @@ def test_bad_tracker_settings_are_clear_errors(hand_seq, tmp_path):
     from showme.errors import ShowmeError
     from showme.poses.run import estimate_poses
 
-    with pytest.raises(ShowmeError, match="tracker.*'window' is not one"):
+    with pytest.raises(ShowmeError, match="sfm: unknown setting 'tracker.window'"):
         estimate_poses(hand_seq, "sfm", tmp_path / "p.json", {"tracker": {"window": 9}})
-    with pytest.raises(ShowmeError, match="tracker.*'levels' must be a whole number"):
+    with pytest.raises(ShowmeError, match="sfm: setting 'tracker.levels' must be an integer, not 2.5"):
         estimate_poses(hand_seq, "sfm", tmp_path / "p.json", {"tracker.levels": 2.5})
-    with pytest.raises(ShowmeError, match="'check_gaps' must be a list of frame gaps"):
+    with pytest.raises(ShowmeError, match="setting 'tracker.check_gaps' must be a list of frame gaps of 2 or more"):
         estimate_poses(hand_seq, "sfm", tmp_path / "p.json", {"tracker.check_gaps": [1, 4]})
 
 

@@ -31,7 +31,6 @@ A failed reconstruction (no model) is a poses file with every frame ``null`` and
 
 from __future__ import annotations
 
-import dataclasses
 import shutil
 import time
 from dataclasses import dataclass
@@ -248,21 +247,7 @@ class SfmSettings(MaskSettings):
             self.fail("max_matches_per_pair", "0 or more", "e.g. --set max_matches_per_pair=200 (0: all)")
         from showme.poses.features.tracks import TrackSettings
 
-        names = {f.name: f.type for f in dataclasses.fields(TrackSettings)}
-        for k, v in self.tracker.items():
-            if k not in names:
-                self.fail("tracker", f"settings of the point tracker ('{k}' is not one)",
-                          f"use some of {', '.join(names)}")
-            if names[k] == "tuple":  # frame gaps: a list of whole numbers
-                good = isinstance(v, (list, tuple)) and all(isinstance(x, int) and not isinstance(x, bool) and x > 1
-                                                            for x in v)
-            else:
-                good = (not isinstance(v, bool) and isinstance(v, (int, float))
-                        and (names[k] != "int" or isinstance(v, int)))
-            if not good:
-                kind = {"int": "a whole number", "float": "a number", "tuple": "a list of frame gaps of 2 or more"}
-                self.fail("tracker", f"settings of the point tracker ('{k}' must be {kind[names[k]]})",
-                          f"e.g. --set tracker.{k}={getattr(TrackSettings(), k)}")
+        TrackSettings.from_dict(self.tracker)  # unknown keys, wrong types and gaps under 2: one-line errors
 
 
 @register
@@ -456,7 +441,7 @@ class StructureFromMotion(PoseMethod):
 
         c = self.conf
         t0 = time.perf_counter()
-        tracks = track_frames(grey, masks, TrackSettings(**c.tracker))
+        tracks = track_frames(grey, masks, TrackSettings.from_dict(c.tracker))
         tracks.save(work / "point_tracks.npz")
         timings["track_s"] = time.perf_counter() - t0
         t0 = time.perf_counter()

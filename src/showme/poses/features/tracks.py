@@ -17,30 +17,37 @@ Coordinates: pixels, ``x`` right, ``y`` down, the centre of the top-left pixel a
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
+from typing import ClassVar
 
 import numpy as np
 
+from showme.settings import Settings, setting
+
 
 @dataclass(frozen=True)
-class TrackSettings:
-    """How :func:`track_frames` detects and follows points."""
+class TrackSettings(Settings):
+    """How :func:`track_frames` detects and follows points (``sfm``'s ``--set tracker.KEY=VALUE``)."""
 
-    max_corners: int = 2000  # new corners a frame at most
-    quality: float = 0.001  # Shi-Tomasi quality floor, relative to the frame's strongest corner
-    min_distance_px: int = 4  # spacing of the points, pixels
-    block_px: int = 5  # corner detection window, pixels
-    window_px: int = 15  # Lucas-Kanade window, pixels
-    levels: int = 3  # pyramid levels above the image
-    max_fb_px: float = 0.2  # forward-backward error of a surviving point, pixels
-    check_gaps: tuple = (2, 4, 8)  # frames back from which a point is tracked again directly
-    max_gap_px: float = 1.0  # largest distance of the direct and the chained positions, pixels
-    erode_px: int = 2  # erosion of the masks, pixels
-    min_length: int = 2  # frames of the shortest track kept
+    owner: ClassVar[str] = "sfm"
+    key_prefix: ClassVar[str] = "tracker."
+    max_corners: int = setting(2000, "new corners a frame at most")
+    quality: float = setting(0.001, "Shi-Tomasi quality floor, relative to the frame's strongest corner")
+    min_distance_px: int = setting(4, "spacing of the points, pixels")
+    block_px: int = setting(5, "corner detection window, pixels")
+    window_px: int = setting(15, "Lucas-Kanade window, pixels")
+    levels: int = setting(3, "pyramid levels above the image")
+    max_fb_px: float = setting(0.2, "forward-backward error of a surviving point, pixels")
+    check_gaps: list[int] = setting([2, 4, 8], "frames back from which a point is tracked again directly "
+                                               "(the drift check; [] turns it off)")
+    max_gap_px: float = setting(1.0, "largest distance of the direct and the chained positions, pixels")
+    erode_px: int = setting(2, "erosion of the masks, pixels")
+    min_length: int = setting(2, "frames of the shortest track kept")
 
-    def to_dict(self) -> dict:
-        return asdict(self)
+    def check(self) -> None:
+        if any(g < 2 for g in self.check_gaps):
+            self.fail("check_gaps", "a list of frame gaps of 2 or more", "e.g. --set tracker.check_gaps=[2,4,8]")
 
 
 @dataclass
