@@ -21,11 +21,31 @@ app.add_typer(evaluate_app, name="evaluate")
 app.add_typer(import_app, name="import")
 
 
+INTERRUPTED = "showme: interrupted; the files already written are complete, and a rerun reuses them"
+
+
+def _interrupt_in_a_finaliser(unraisable) -> None:
+    """``sys.unraisablehook``: a Ctrl-C that lands inside a finaliser (a ``__del__``, a weakref callback)
+    cannot unwind the command, and Python would print "Exception ignored in ..." with a traceback and go
+    on; it stops the command here instead, with the same line and exit code as any interrupt. Every
+    output is written under a temporary name and renamed (showme.outputs), so nothing on disk is partial."""
+    if isinstance(unraisable.exc_value, KeyboardInterrupt):
+        import os
+
+        sys.stdout.flush()
+        sys.stderr.write(INTERRUPTED + "\n")
+        sys.stderr.flush()
+        os._exit(130)
+    sys.__unraisablehook__(unraisable)
+
+
 def _friendly(fn):
-    """Turn a ShowmeError into a one-line message on stderr and exit code 2."""
+    """Turn a ShowmeError into a one-line message on stderr and exit code 2; an interrupt into one line
+    and exit code 130."""
 
     @wraps(fn)
     def wrapper(*args, **kwargs):
+        sys.unraisablehook = _interrupt_in_a_finaliser
         try:
             return fn(*args, **kwargs)
         except ShowmeError as e:
@@ -34,8 +54,7 @@ def _friendly(fn):
         except KeyboardInterrupt:
             # every output is written under a temporary name and renamed (showme.outputs): what is on disk
             # is complete, and a rerun reuses it
-            typer.echo("showme: interrupted; the files already written are complete, and a rerun reuses them",
-                       err=True)
+            typer.echo(INTERRUPTED, err=True)
             raise typer.Exit(130) from None
 
     return wrapper

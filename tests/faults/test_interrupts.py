@@ -121,3 +121,61 @@ def test_stops_of_showme_poses_never_leave_a_partial_poses_file(full_seq, tmp_pa
             assert all((a is None and reference.poses[f] is None) or np.allclose(a, reference.poses[f])
                        for f, a in got.poses.items())
     assert stopped >= 0.5 * repetitions, stopped
+
+
+@pytest.fixture(scope="module")
+def small_hand_seq(tmp_path_factory):
+    """A 12-frame 320x180 sequence with a visible hand (``showme run`` checks for one)."""
+    from showme.synth.generate import SequenceSpec, SynthConfig, generate_dataset
+
+    cfg = SynthConfig(sequences=1, frames=12, width=320, height=180, seed=11, depth_noise=False,
+                      specs=[SequenceSpec("cube", "textured", "use", skin_tone=1, sleeve_color=0)])
+    return generate_dataset(tmp_path_factory.mktemp("small_hand_seq"), cfg)[0]
+
+
+@pytest.mark.parametrize("repetitions", [4, pytest.param(20, marks=pytest.mark.slow)])
+def test_stops_of_showme_run_never_leave_a_stage_marked_done_over_partial_files(small_hand_seq, tmp_path,
+                                                                                 repetitions):
+    """`showme run` over a finished output with another mesh setting (so its mesh stage and report are
+    computed again), stopped at a seeded random moment, the writes slowed likewise; then the first
+    command again. After every stop, run.json reads and a mesh stage it marks done has the files its
+    record describes; the rerun never reuses a partial mesh: it ends with the uninterrupted run's mesh."""
+    import shutil
+
+    from showme.data.meshes import load_geometry
+    from showme.outputs import matches_record
+
+    ref_out, out = tmp_path / "reference", tmp_path / "out"
+    base = ["run", small_hand_seq, "--poses", "gt", "--recon", "vh", "--no-preview"]
+    first, other = [*base, "--set", "vh.resolution=64"], [*base, "--set", "vh.resolution=48"]
+    ref = _start([*first, "--out", ref_out], 0.0)
+    assert ref.wait(timeout=300) == 0, ref.stderr.read()
+    reference = load_geometry(ref_out / "mesh.ply", units="none")
+    shutil.copytree(ref_out, tmp_path / "timing")  # the stops spread over the time of the run they stop
+    t0 = time.perf_counter()
+    timing = _start([*other, "--out", tmp_path / "timing"], 0.4)
+    assert timing.wait(timeout=300) == 0, timing.stderr.read()
+    duration = time.perf_counter() - t0
+    rng = np.random.default_rng(5)
+    stopped = 0
+    for k in range(repetitions):
+        shutil.rmtree(out, ignore_errors=True)
+        shutil.copytree(ref_out, out)
+        proc = _start([*other, "--out", out], 0.4)
+        time.sleep(float(rng.uniform(0.2, 1.0)) * duration)
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGKILL if k % 2 == 0 else signal.SIGINT)
+            stopped += 1
+        proc.wait(timeout=300)
+        err = proc.stderr.read()
+        assert "Traceback" not in err, err
+        stages = json.loads((out / "run.json").read_text())["stages"]
+        mesh = stages.get("mesh", {})
+        if mesh.get("status") == "done":
+            assert matches_record(out / "mesh.ply", mesh.get("mesh_file")), k
+            assert matches_record(out / "mesh.glb", mesh.get("glb_file")), k
+        rerun = _start([*first, "--out", out], 0.0)
+        assert rerun.wait(timeout=300) == 0, rerun.stderr.read()
+        got = load_geometry(out / "mesh.ply", units="none")
+        assert len(got.faces) == len(reference.faces) and np.allclose(got.vertices, reference.vertices), k
+    assert stopped >= 0.5 * repetitions, stopped

@@ -74,4 +74,6 @@ def write_intrinsics(path: Path, shared: Intrinsics | None = None, per_frame: di
         data = shared.to_json()
     else:
         data = {"per_frame": {fid: intr.to_json() for fid, intr in sorted(per_frame.items())}}
-    Path(path).write_text(json.dumps(data, indent=1))
+    from showme.outputs import write_text
+
+    write_text(path, json.dumps(data, indent=1))  # whole or not at all

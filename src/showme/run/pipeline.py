@@ -71,8 +71,16 @@ def stage_key(previous: str, **settings) -> str:
     return settings_digest([previous, settings], 16)
 
 
+#: the stages in their order: a stage that is computed again makes every later one stale
+STAGES = ("import", "masks", "intrinsics", "poses", "preview", "mesh", "report")
+
+
 class RunRecord:
-    """``OUT/run.json``: the config, and per stage its status, key, seconds and what it found."""
+    """``OUT/run.json``: the config, and per stage its status, key, seconds and what it found.
+
+    A stage about to be computed again is first removed with every later stage (:meth:`start`), so that a
+    run stopped in the middle (Ctrl-C, a kill) never leaves a later stage marked done over inputs that
+    were rewritten since; its files are then computed again on the next run."""
 
     def __init__(self, out: Path, config: RunConfig):
         self.path = out / "run.json"
@@ -86,6 +94,13 @@ class RunRecord:
         """Whether stage ``name`` finished earlier with inputs and settings of key ``key``."""
         st = self.stage(name)
         return st.get("status") == "done" and st.get("key") == key
+
+    def start(self, name: str) -> None:
+        """Stage ``name`` is computed now: it and every later stage stop counting as done."""
+        later = STAGES[STAGES.index(name):]
+        if any(k in self.data["stages"] for k in later):
+            self.data["stages"] = {k: v for k, v in self.data["stages"].items() if k not in later}
+            self.save()
 
     def done(self, name: str, **info) -> None:
         self.data["stages"][name] = {"status": "done", **info}
@@ -140,6 +155,7 @@ def run_pipeline(input_path: str | Path, out: str | Path, config: RunConfig | No
         stage = "report"
         from showme.run.page import write_page
 
+        rec.start("report")
         page = write_page(out, seq, poses_path, rec.data)
         rec.done("report", page=str(page))
     except ShowmeError as e:
@@ -170,6 +186,7 @@ def _import(source: Path, out: Path, config: RunConfig, rec: RunRecord):
     if rec.current("import", key) and (seq_dir / "import.json").is_file():
         _say(f"1. import: reusing {seq_dir} ({rec.stage('import')['frames']} frames)")
         return open_sequence(seq_dir), key
+    rec.start("import")
     if seq_dir.exists():
         import shutil
 
@@ -210,6 +227,7 @@ def _masks(seq, config: RunConfig, rec: RunRecord, key: str):
         _say(f"2. masks: reusing ({rec.stage('masks')['source']})")
         return seq, key
     t0 = time.time()
+    rec.start("masks")
     if own:
         found = _hand_check(seq)
         _say("2. masks: the sequence's own")
@@ -249,6 +267,7 @@ def _intrinsics(seq, out: Path, config: RunConfig, rec: RunRecord, key: str):
         _say(f"3. intrinsics: reusing ({rec.stage('intrinsics')['source']})")
         return seq, key
     t0 = time.time()
+    rec.start("intrinsics")
     w, h = seq.intrinsics().width, seq.intrinsics().height
     if config.intrinsics is not None:  # in pixels of the input: scaled by the import's resize
         fx, fy, cx, cy = config.intrinsics
@@ -332,6 +351,8 @@ def _poses(seq, out: Path, config: RunConfig, rec: RunRecord, key: str, method: 
         conf["sleeve_rgb"] = config.sleeve_rgb
     key = stage_key(key, method=method, conf=conf)
     fresh = not rec.current("poses", key)
+    if fresh:
+        rec.start("poses")
     t0 = time.time()
     _say(f"4. poses: {method}" + ("" if fresh else " (reusing)"))
     pf, path = estimate_poses(seq, method, out / "poses.json", conf, force=fresh)
@@ -354,10 +375,16 @@ def _mesh(seq, poses_path: Path, method: str, out_mesh: Path, conf: dict, rec: R
     from showme.recon.run import reconstruct
     from showme.run.colour import vertex_colours
 
+    from showme.outputs import atomic_output, file_record, matches_record
+
     key = stage_key(key, method=method, conf=conf)
-    if rec.current(stage, key) and out_mesh.is_file() and out_mesh.with_suffix(".glb").is_file():
+    glb = out_mesh.with_suffix(".glb")
+    st = rec.stage(stage)
+    if (rec.current(stage, key) and matches_record(out_mesh, st.get("mesh_file"))
+            and matches_record(glb, st.get("glb_file"))):
         _say(f"{'5' if stage == 'preview' else '6'}. {stage}: reusing {out_mesh}")
         return
+    rec.start(stage)
     t0 = time.time()
     _say(f"{'5' if stage == 'preview' else '6'}. {stage}: {method}")
     pf = read_poses(poses_path)
@@ -369,11 +396,12 @@ def _mesh(seq, poses_path: Path, method: str, out_mesh: Path, conf: dict, rec: R
     pick = [posed[int(i)] for i in np.linspace(0, len(posed) - 1, min(24, len(posed)))]
     mesh.visual = trimesh.visual.ColorVisuals(mesh, vertex_colors=vertex_colours(
         mesh, [(seq.rgb(f), seq.intrinsics(f), poses[f]) for f in pick]))
-    mesh.export(str(out_mesh))
-    glb = out_mesh.with_suffix(".glb")
-    mesh.export(str(glb))
+    for path in (out_mesh, glb):  # each whole or not at all; the record below (written last) marks them reusable
+        with atomic_output(path) as tmp:
+            mesh.export(str(tmp))
     units = "m" if pf.metric_scale else "arbitrary (scale unknown)"
     ext = np.ptp(mesh.vertices, axis=0)
     _say(f"   {len(mesh.faces)} faces, extent {ext[0]:.3f} x {ext[1]:.3f} x {ext[2]:.3f} {units} -> {out_mesh}, {glb}")
     rec.done(stage, key=key, method=method, mesh=str(out_mesh), glb=str(glb), faces=int(len(mesh.faces)),
-             units=units, seconds=round(time.time() - t0, 2))
+             units=units, seconds=round(time.time() - t0, 2), mesh_file=file_record(out_mesh),
+             glb_file=file_record(glb))
