@@ -13,6 +13,9 @@ own ``--out``, since its SfM and hand runs differ); ``hybrid-photometric`` (grey
 odometry), ``hybrid-fullba`` (SfM's points and the hand keypoints in the pose graph) and
 ``hybrid-rgb-ba`` (the RGB-only route with its adjustment) are the choices behind the defaults.
 
+A method may carry settings, read as ``--set`` reads them: ``hybrid-rgb:sfm.band_filter=true`` (its poses
+file is named after the whole variant, so that it is not reused for another).
+
 Run: .venv/bin/python benchmarks/bench_poses.py [DATA] [--out OUT] [--methods a,b,...] [--sequences ID,...]
 """
 
@@ -25,6 +28,14 @@ from pathlib import Path
 import numpy as np
 
 METHODS = "sfm,hand,hand-median,hand-fixed,hand-smooth,hybrid,hybrid-rgb"
+
+def variant(text: str) -> tuple[str, dict]:
+    """``METHOD:key=value:...`` -> (the method or preset, its settings as ``--set`` reads them)."""
+    from showme.cli import _parse_settings
+
+    name, *rest = text.split(":")
+    return name, _parse_settings(rest)
+
 
 def main() -> None:
     ap = argparse.ArgumentParser()
@@ -54,8 +65,9 @@ def main() -> None:
     for seq in seqs:
         gt = seq.gt_poses()
         for m in methods:
-            out = Path(args.out) / seq.seq_id / f"poses_{m}.json"
-            pf, path = estimate_poses(seq, m, out)  # a method, or a preset of one (`showme methods`)
+            name, conf = variant(m)
+            out = Path(args.out) / seq.seq_id / f"poses_{m.replace(':', '_').replace('=', '-')}.json"
+            pf, path = estimate_poses(seq, name, out, conf)  # a method, or a preset of one (`showme methods`)
             r = evaluate_rigid(pf.poses, gt, metric_scale=pf.metric_scale)
             row = {"seq": seq.seq_id, "size": seq.meta.get("size_class"), "texture": seq.meta.get("texture_class"),
                    "rot": r["rot_err_deg"], "trans": r["trans_err_m"], "det": r["detection_rate"],

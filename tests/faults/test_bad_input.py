@@ -4,15 +4,15 @@ with a fix), never a traceback or a silent wrong result.
 
 | case | command | message (the file it names) |
 |---|---|---|
-| one mask at another resolution | `reconstruct --poses gt --method vh` | mask is WxH but the frames are WxH (the mask) |
-| every mask at another resolution | `reconstruct --poses gt --method vh` | the same, for the first mask read |
-| a frame of another size | `reconstruct --poses gt --method vh` | frame is WxH but the intrinsics (...) are for WxH (the frame) |
+| one mask at another resolution | `reconstruct --poses gt --method vh`; `poses --method sfm / hand-fixed / hybrid` | mask is WxH but the frames are WxH (the mask) |
+| every mask at another resolution | the same commands | the same, for the first mask read |
+| a frame of another size | the same commands | frame is WxH but the intrinsics (...) are for WxH (the frame) |
 | homesh.obj cut inside its vertices | `evaluate recon` | the OBJ file has texture coordinates or a material but no faces, or ends inside a 'v' record (the mesh) |
 | homesh.obj cut inside a face line | `evaluate recon` | the OBJ file ends inside a 'f' record (the mesh) |
 | homesh.obj cut inside a vertex line | `validate` | the same, in its report (exit 1) |
 | no icp_res/ folder | `reconstruct --poses gt` | the sequence has no GT poses (the icp_res folder) |
 | a path that does not exist | `validate` | no such folder (exit 2) |
-| Ctrl-C | any command | interrupted; the files already written are complete (exit 130) |
+| Ctrl-C (also inside a finaliser) | any command | interrupted; the files already written are complete (exit 130) |
 | a corrupt frame, a broken intrinsics.json | `validate` | each listed once, each with a fix |
 | every mask empty | `validate` | every mask (N) is empty: no hand (1) or object (2) pixel |
 | homesh.obj cut at 40 random bytes | (the reader) | an error for at least 36 (measured 37); the rest log a warning |
@@ -51,26 +51,42 @@ def _resize(path, size):
         im.resize(size, Image.NEAREST).save(path)
 
 
+#: the stage commands a size problem must stop before any work (each writes OUT in the test's folder)
+STAGE_COMMANDS = {
+    "reconstruct": ["reconstruct", "{seq}", "--poses", "gt", "--method", "vh", "--out", "{out}/m.ply"],
+    "poses sfm": ["poses", "{seq}", "--method", "sfm", "--out", "{out}/p.json"],
+    "poses hand-fixed": ["poses", "{seq}", "--method", "hand-fixed", "--out", "{out}/p.json"],
+    "poses hybrid": ["poses", "{seq}", "--method", "hybrid", "--out", "{out}/p.json"],
+}
+
+
+def _stage_command(name, seq, out):
+    return [a.format(seq=seq.path, out=out) for a in STAGE_COMMANDS[name]]
+
+
+@pytest.mark.parametrize("command", list(STAGE_COMMANDS))
 @pytest.mark.parametrize("which", ["one", "all"])
-def test_masks_of_another_resolution(seq_copy, tmp_path, which):
+def test_masks_of_another_resolution(seq_copy, tmp_path, which, command):
     fids = seq_copy.frame_ids if which == "all" else [seq_copy.frame_ids[2]]
     w, h = seq_copy.intrinsics().width, seq_copy.intrinsics().height
     for fid in fids:
         _resize(seq_copy.path / "masks" / f"{fid}.png", (w // 2, h // 2))
-    r = runner.invoke(app, ["reconstruct", str(seq_copy.path), "--poses", "gt", "--method", "vh",
-                            "--out", str(tmp_path / "m.ply")])
+    out = tmp_path / "out"
+    r = runner.invoke(app, _stage_command(command, seq_copy, out))
     first = str(seq_copy.path / "masks" / f"{fids[0]}.png")
     _one_line_error(r, first if which == "one" else "/masks/", f"mask is {w // 2}x{h // 2} but the frames are {w}x{h}")
-    assert not (tmp_path / "m.ply").exists()
+    assert not out.exists() or not any(out.iterdir())  # stopped before any work: nothing written
 
 
-def test_a_frame_of_another_size(seq_copy, tmp_path):
+@pytest.mark.parametrize("command", list(STAGE_COMMANDS))
+def test_a_frame_of_another_size(seq_copy, tmp_path, command):
     fid = seq_copy.frame_ids[3]
     w, h = seq_copy.intrinsics().width, seq_copy.intrinsics().height
     _resize(seq_copy.rgb_path(fid), (w * 2, h * 2))
-    r = runner.invoke(app, ["reconstruct", str(seq_copy.path), "--poses", "gt", "--method", "vh",
-                            "--out", str(tmp_path / "m.ply")])
+    out = tmp_path / "out"
+    r = runner.invoke(app, _stage_command(command, seq_copy, out))
     _one_line_error(r, str(seq_copy.rgb_path(fid)), f"frame is {w * 2}x{h * 2} but the intrinsics")
+    assert not out.exists() or not any(out.iterdir())
 
 
 def _obj_cut(src, dst, keep_lines):

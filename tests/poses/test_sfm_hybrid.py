@@ -131,3 +131,36 @@ def test_sfm_rejects_a_bad_static_filter_value(hand_seq, tmp_path):
 
     with pytest.raises(ShowmeError, match="static_filter"):
         estimate_poses(hand_seq, "sfm", tmp_path / "p.json", {"static_filter": "sometimes"})
+
+
+def test_dilation_band_keeps_only_the_pixels_that_move():
+    """A textured square sliding right over a still textured background, its mask 4 pixels short on the
+    right: the band that SIFT's dilation adds keeps the object's pixels the mask missed and the two rows
+    and columns next to the mask (their 5-pixel patches overlap the object), and drops the rest, which
+    is background that looks as it does in a compared frame (its keypoints would not move with the
+    object)."""
+    from showme.poses.sfm import dilated_mask
+
+    rng = np.random.default_rng(0)
+    frames, (h, w), r = 20, (60, 80), 7
+    background = rng.integers(0, 255, (h, w)).astype(np.uint8)
+    grey = np.repeat(background[None], frames, 0)
+    masks = []
+    for t in range(frames):
+        grey[t, 20:40, 10 + t:30 + t] = rng.integers(0, 255, (20, 20))  # the object: columns 10+t .. 29+t
+        m = np.zeros((h, w), bool)
+        m[20:40, 10 + t:26 + t] = True  # its mask misses the last 4 columns
+        masks.append(m)
+    kernel = np.ones((2 * r + 1,) * 2, np.uint8)
+    t = 10
+    whole = dilated_mask(masks[t], kernel).astype(bool)
+    kept = dilated_mask(masks[t], kernel, grey, t).astype(bool)
+    assert whole.sum() == (20 + 2 * r) * (16 + 2 * r)  # the plain dilation: a rectangle r pixels wider
+    assert (kept >= masks[t]).all() and (kept <= whole).all()  # the mask is kept whole, nothing outside the band
+    assert kept[20:40, 36:40].all()  # the object's pixels the mask missed
+    assert kept[18:20, 22:34].all() and kept[40:42, 22:34].all()  # the rows next to the mask
+    assert not kept[20 - r:18, 22:34].any() and not kept[42:40 + r, 22:34].any()  # still background above, below
+    assert not kept[22:38, 20 - r:18].any()  # background the object left (it looks as it did before)
+    assert not kept[22:38, 42:40 + r].any()  # and background it is about to cover
+    # without frames to compare, the band is kept whole
+    assert (dilated_mask(masks[t], kernel, None, t) == whole).all()

@@ -2,7 +2,7 @@
 
 - images are contrast-normalised (CLAHE on the lightness) so that dark, low-contrast frames still
   give features; SIFT runs only inside the hand-object masks (pycolmap's ``mask_path``), dilated a
-  little; with masks from the static-background model (``static_filter: auto``; ``true`` forces it),
+  little (``band_filter``: the dilation's band keeps only its pixels that move); with masks from the static-background model (``static_filter: auto``; ``true`` forces it),
   only the mask pixels that move are kept (:mod:`showme.masks.moving`): static background inside an
   estimated mask would pull the poses towards the camera's own (null) motion;
 - one shared pinhole camera with the known intrinsics, fixed (one camera per frame when the sequence
@@ -68,6 +68,20 @@ REAL_DARK_CONF = {"features": "sift", "masks": "none", "max_num_features": 8192,
 #: inliers with the model (on the 60-frame test video COLMAP's defaults, 100 / 30, broke it into three
 #: models of 19, 19 and 13 frames)
 VIDEO_SFM = {"init_min_num_inliers": 50, "abs_pose_min_num_inliers": 15}
+
+
+def dilated_mask(mask: np.ndarray, kernel: np.ndarray, grey: np.ndarray | None = None,
+                 t: int | None = None) -> np.ndarray:
+    """``HxW`` uint8 0/1: ``mask`` dilated by ``kernel``; with ``grey`` (``T x H x W`` uint8 frames) and
+    ``t`` (the frame's index), the band the dilation adds keeps only its pixels that move
+    (:func:`showme.masks.moving.moving_mask`), the mask itself is kept whole."""
+    import cv2
+
+    mask = np.asarray(mask, bool)
+    grown = cv2.dilate(mask.astype(np.uint8), kernel) > 0
+    if t is not None and grey is not None:
+        grown = mask | moving_mask(grey, t, grown & ~mask)
+    return grown.astype(np.uint8)
 
 
 def is_static_rig(seq: Sequence) -> bool:
@@ -206,6 +220,9 @@ class SfmSettings(MaskSettings):
     max_num_features: int = setting(4096, "features per frame at most")
     peak_threshold: float = setting(0.0033, "SIFT's peak threshold (scaled by each image's contrast)")
     mask_dilate_px: int = setting(7, "dilation of SIFT's masks, pixels (learned backends use the mask itself)")
+    band_filter: bool = setting(False, "the dilation's band keeps only the pixels that move (the still background "
+                                 "beside the object is left out; measured: better on the sphere, worse on the "
+                                 "texture-poor can)")
     exhaustive_max_frames: int = setting(60, "exhaustive matching up to this many frames, else sequential")
     overlap: int = setting(12, "sequential matching: neighbours each side (plus quadratic overlap)")
     min_model_size: int = setting(3, "frames of the smallest model kept")
@@ -280,8 +297,14 @@ class StructureFromMotion(PoseMethod):
         static_filter = c.static_filter
         if static_filter == "auto":  # estimated masks from the static-background model cover some background
             static_filter = masks.source == "background"
+        # the band that the dilation adds around the mask is partly still background: its keypoints do not
+        # move with the object and pull the poses towards the camera's own (null) motion (on the bench's
+        # sphere they made the largest model turn the wrong way); band_filter keeps only the band's pixels
+        # that move. Off by default: it also drops the silhouette-edge keypoints a texture-poor object lives
+        # on (docs/benchmarks.md, 2026-12-17: hybrid-rgb on the uniform can 27.4% -> 7.3%)
+        band_filter = c.band_filter and dilate_px > 0
         grey = None
-        if static_filter and masks.source != "none":
+        if (static_filter or band_filter) and masks.source != "none":
             grey = np.stack([cv2.cvtColor(seq.rgb(f), cv2.COLOR_RGB2GRAY) for f in seq.frame_ids])
         use_tracks = c.tracks == "on"
         # auto: on a video (not a static multi-camera scene), the tracks are added when the features alone
@@ -302,13 +325,13 @@ class StructureFromMotion(PoseMethod):
             name = f"{fid}.png"
             cv2.imwrite(str(img_dir / name), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
             m = masks(fid)
-            if m is not None and grey is not None:
+            if m is not None and static_filter:
                 m = moving_mask(grey, i, m)
             if use_tracks or fallback_tracks:
                 track_grey.append(cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY))
                 track_masks.append(None if m is None else m.astype(bool))
             if m is not None:
-                m = cv2.dilate(m.astype(np.uint8), kernel) * 255
+                m = dilated_mask(m, kernel, grey, i if band_filter else None) * np.uint8(255)
                 cv2.imwrite(str(mask_dir / f"{name}.png"), m)
             factors.append(contrast_factor(texture_strength(rgb, None if m is None else m > 0))
                            if c.contrast_adapt else 1.0)
