@@ -87,3 +87,40 @@ def test_a_killed_writer_leaves_no_litter_for_long(tmp_path):
     other.write_text("half")
     write_text(tmp_path / "out.txt", "whole")
     assert not stale.exists() and other.exists() and (tmp_path / "out.txt").read_text() == "whole"
+
+
+def test_an_interrupted_png_or_depth_write_keeps_the_old_file(tmp_path, monkeypatch):
+    """Masks, frames and depth maps (``write_png``, ``SequenceWriter.write_depth``) go through the same
+    rename: a stop in the middle of the encoder leaves the previous file as it was, and no partial one."""
+    import numpy as np
+    from PIL import Image
+
+    from showme.data.images import read_label_mask, write_png
+    from showme.data.writer import SequenceWriter
+
+    png = tmp_path / "masks" / "000000.png"
+    old = np.full((4, 6), 2, np.uint8)
+    write_png(png, old)
+    real_save = Image.Image.save
+
+    def half_then_stop(self, fp, *args, **kwargs):
+        real_save(self, fp, *args, **kwargs)
+        with open(fp, "r+b") as f:
+            f.truncate(10)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(Image.Image, "save", half_then_stop)
+    with pytest.raises(KeyboardInterrupt):
+        write_png(png, np.zeros((4, 6), np.uint8))
+    monkeypatch.setattr(Image.Image, "save", real_save)
+    assert (read_label_mask(png) == old).all() and sorted(p.name for p in png.parent.iterdir()) == ["000000.png"]
+
+    writer = SequenceWriter(tmp_path / "seq")
+    path = writer.write_depth("000000", np.ones((4, 6), np.float32))
+    monkeypatch.setattr(np, "savez_compressed", lambda *a, **k: (_ for _ in ()).throw(KeyboardInterrupt))
+    with pytest.raises(KeyboardInterrupt):
+        writer.write_depth("000000", np.zeros((4, 6), np.float32))
+    monkeypatch.undo()
+    with np.load(path) as z:
+        assert (z["depth"] == 1).all()
+    assert sorted(p.name for p in path.parent.iterdir()) == [path.name]

@@ -57,11 +57,15 @@ def read_label_mask(path: Path) -> np.ndarray:
 
 
 def write_png(path: Path, arr: np.ndarray, compress_level: int = 6) -> Path:
-    """Write a uint8 ``HxW`` or ``HxWx3`` array as PNG (deterministic bytes; level 1 is fast, 9 small)."""
+    """Write a uint8 ``HxW`` or ``HxWx3`` array as PNG (deterministic bytes; level 1 is fast, 9 small), whole
+    or not at all (written under a temporary name and renamed)."""
     from PIL import Image
 
-    path.parent.mkdir(parents=True, exist_ok=True)
-    Image.fromarray(np.ascontiguousarray(arr)).save(path, format="PNG", optimize=False, compress_level=compress_level)
+    from showme.outputs import atomic_output
+
+    path = Path(path)
+    with atomic_output(path) as tmp:
+        Image.fromarray(np.ascontiguousarray(arr)).save(tmp, format="PNG", optimize=False, compress_level=compress_level)
     return path
 
 

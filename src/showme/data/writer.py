@@ -12,6 +12,7 @@ from showme.data.images import write_png
 from showme.data.intrinsics import write_intrinsics
 from showme.geometry.camera import Intrinsics
 from showme.geometry.transforms import invert
+from showme.outputs import atomic_output, write_text
 
 
 class SequenceWriter:
@@ -35,8 +36,8 @@ class SequenceWriter:
 
     def write_pose(self, fid: str, cam_from_obj: np.ndarray) -> Path:
         p = L.pose_path(self.path, fid)
-        p.parent.mkdir(parents=True, exist_ok=True)
-        np.savetxt(p, invert(cam_from_obj), fmt="%.12f")
+        with atomic_output(p) as tmp:
+            np.savetxt(tmp, invert(cam_from_obj), fmt="%.12f")
         return p
 
     def write_mask(self, fid: str, labels: np.ndarray) -> Path:
@@ -45,21 +46,20 @@ class SequenceWriter:
     def write_depth(self, fid: str, depth_m: np.ndarray) -> Path:
         """Depth beside the RGB: ``depth/<id>.npz`` with key ``depth`` (``HxW`` float32 metres)."""
         p = L.depth_path(self.path, fid)
-        p.parent.mkdir(parents=True, exist_ok=True)
-        np.savez_compressed(p, depth=np.asarray(depth_m, dtype=np.float32))
+        with atomic_output(p) as tmp:
+            np.savez_compressed(tmp, depth=np.asarray(depth_m, dtype=np.float32))
         return p
 
     def write_release_depth(self, depth_seq_dir: Path, fid: str, points_cam: np.ndarray) -> Path:
         """Depth in the release's separate tree: ``<depth_root>/<seq>/depth/<id>.xyz.npz``, key ``arr_0``."""
         p = L.release_depth_path(Path(depth_seq_dir), fid)
-        p.parent.mkdir(parents=True, exist_ok=True)
-        np.savez_compressed(p, np.asarray(points_cam, dtype=np.float32))
+        with atomic_output(p) as tmp:
+            np.savez_compressed(tmp, np.asarray(points_cam, dtype=np.float32))
         return p
 
     def write_joints(self, fid: str, joints_cam: np.ndarray) -> Path:
         p = L.joints_path(self.path, fid)
-        p.parent.mkdir(parents=True, exist_ok=True)
-        p.write_text(json.dumps({"joints": np.asarray(joints_cam, float).round(9).tolist(),
+        write_text(p, json.dumps({"joints": np.asarray(joints_cam, float).round(9).tolist(),
                                  "frame": "camera", "units": "m"}))
         return p
 
@@ -68,7 +68,7 @@ class SequenceWriter:
 
     def write_meta(self, meta: dict) -> Path:
         p = self.path / L.META
-        p.write_text(json.dumps(meta, indent=1, sort_keys=True))
+        write_text(p, json.dumps(meta, indent=1, sort_keys=True))
         return p
 
     def write_registration(self, object_pose: np.ndarray) -> Path:
@@ -77,7 +77,7 @@ class SequenceWriter:
         if self.mesh_units == "mm":
             T[:3, 3] *= 1e3
         p = self.path / L.REGISTRATION
-        p.write_text(json.dumps({"object_pose": T.tolist()}, indent=1))
+        write_text(p, json.dumps({"object_pose": T.tolist()}, indent=1))
         return p
 
     def write_mesh(self, which: str, mesh) -> Path:
@@ -107,8 +107,9 @@ def export_obj(mesh, path: Path, material_name: str = "material0") -> Path:
         text, files = _export(mesh, include_texture=True, return_texture=True, mtl_name=f"{material_name}.mtl",
                               digits=7)
         for name, data in files.items():
-            (path.parent / name).write_bytes(data)
+            with atomic_output(path.parent / name) as tmp:
+                tmp.write_bytes(data)
     else:
         text = _export(mesh, include_texture=False, include_color=True, digits=7)
-    path.write_text(text)
+    write_text(path, text)  # last: the OBJ that names the material and texture is whole or not there
     return path

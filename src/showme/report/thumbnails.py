@@ -74,5 +74,6 @@ def overlay_strip(seq, mesh_path: str | Path, poses: dict[str, np.ndarray | None
         small = np.asarray(Image.fromarray(rgb).resize((width, h), Image.BILINEAR))
         img, covered = shaded_overlay(small, mesh, intr.scaled(width, h), poses[fid])
         tiles.append(crop_square(img, covered, tile))
-    Image.fromarray(np.concatenate(tiles, axis=1)).save(path)
-    return Path(path)
+    from showme.data.images import write_png
+
+    return write_png(Path(path), np.concatenate(tiles, axis=1))

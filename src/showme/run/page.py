@@ -132,6 +132,7 @@ def write_page(out: Path, seq, poses_path: Path, record: dict) -> Path:
     import trimesh
     from PIL import Image
 
+    from showme.data.images import write_png
     from showme.data.poses_file import read_poses
     from showme.evaluate.silhouette import silhouette_agreement
     from showme.report.plots import plot_camera_paths
@@ -152,7 +153,7 @@ def write_page(out: Path, seq, poses_path: Path, record: dict) -> Path:
         mm = None if m is None else np.asarray(Image.fromarray((m > 0).astype(np.uint8) * 255).resize(
             (240, int(h * s)), Image.NEAREST))
         tiles.append(np.concatenate([small, _mask_overlay(small, mm)], axis=0))
-    Image.fromarray(np.concatenate(tiles, axis=1)).save(fig / "frames_masks.png")
+    write_png(fig / "frames_masks.png", np.concatenate(tiles, axis=1))
     pf = read_poses(poses_path)
     posed = {f: T for f, T in pf.poses.items() if T is not None}
     if posed:
@@ -169,7 +170,7 @@ def write_page(out: Path, seq, poses_path: Path, record: dict) -> Path:
             colours = None
             if hasattr(mesh.visual, "vertex_colors") and len(mesh.visual.vertex_colors) == len(mesh.vertices):
                 colours = np.asarray(mesh.visual.vertex_colors)[:, :3]
-            Image.fromarray(turntable(mesh, colours)).save(fig / f"turntable_{name}.png")
+            write_png(fig / f"turntable_{name}.png", turntable(mesh, colours))
             images.append((f"turntable_{name}.png", f"turntable of the {name} ({st['method']}, {st['faces']} faces, "
                                                      f"units: {st['units']})"))
             if not view:  # the delivered mesh, else the preview

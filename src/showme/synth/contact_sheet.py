@@ -49,7 +49,6 @@ def contact_sheet(sequence_dirs: list[Path], out_path: str | Path, frames_per_se
         rows.append(np.asarray(img))
     width = max(r.shape[1] for r in rows)
     rows = [np.pad(r, ((0, 0), (0, width - r.shape[1]), (0, 0))) for r in rows]
-    out_path = Path(out_path)
-    out_path.parent.mkdir(parents=True, exist_ok=True)
-    Image.fromarray(np.concatenate(rows, axis=0)).save(out_path)
-    return out_path
+    from showme.data.images import write_png
+
+    return write_png(Path(out_path), np.concatenate(rows, axis=0))
