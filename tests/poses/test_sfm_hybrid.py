@@ -27,6 +27,19 @@ def test_sfm_recovers_relative_poses(sfm_result, hand_seq):
     assert res["rot_err_deg"] < 10.0
 
 
+def test_sfm_gives_the_same_poses_on_every_run(sfm_result, hand_seq, tmp_path):
+    """On one thread (the default) COLMAP's verification and mapper are deterministic: a second run in
+    another folder gives the same poses to the last digit (with all cores they moved by up to 30-48 points
+    of relative pose quality on the bench, docs/benchmarks.md)."""
+    first, _ = sfm_result
+    again, _ = estimate_poses(hand_seq, "sfm", tmp_path / "again" / "poses_sfm.json")
+    assert first.poses.keys() == again.poses.keys()
+    for f, T in first.poses.items():
+        assert (T is None) == (again.poses[f] is None), f
+        if T is not None:
+            assert np.array_equal(np.asarray(T), np.asarray(again.poses[f])), f
+
+
 def test_sfm_failure_is_a_result(hand_seq, tmp_path):
     from PIL import Image
 

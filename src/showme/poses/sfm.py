@@ -5,6 +5,9 @@
   little (``band_filter``: the dilation's band keeps only its pixels that move); with masks from the static-background model (``static_filter: auto``; ``true`` forces it),
   only the mask pixels that move are kept (:mod:`showme.masks.moving`): static background inside an
   estimated mask would pull the poses towards the camera's own (null) motion;
+- COLMAP runs on one thread (``num_threads: 1``): with several, its RANSAC and mapper change their
+  models from run to run, by up to 30-48 points of relative pose quality under ``hybrid-rgb`` on the
+  bench (docs/benchmarks.md); on one, two runs give the same poses;
 - one shared pinhole camera with the known intrinsics, fixed (one camera per frame when the sequence
   has per-frame intrinsics);
 - ``features``: COLMAP's SIFT (``sift``) or a learned backend (:mod:`showme.poses.features`);
@@ -226,7 +229,8 @@ class SfmSettings(MaskSettings):
     exhaustive_max_frames: int = setting(60, "exhaustive matching up to this many frames, else sequential")
     overlap: int = setting(12, "sequential matching: neighbours each side (plus quadratic overlap)")
     min_model_size: int = setting(3, "frames of the smallest model kept")
-    num_threads: int = setting(-1, "COLMAP's threads (-1: all cores)")
+    num_threads: int = setting(1, "COLMAP's threads (1: the same models on every run; -1: all cores, faster, but "
+                                  "the models change from run to run)")
     seed: int = setting(0, "random seed of COLMAP and of the match subsets")
     clahe_clip: float = setting(3.0, "CLAHE clip limit")
     domain_size_pooling: bool = setting(False, "SIFT's domain-size pooling")
