@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from showme.errors import ShowmeError
+from showme.outputs import atomic_output
 
 
 def image_size(path: Path) -> tuple[int, int]:
@@ -60,8 +61,6 @@ def write_png(path: Path, arr: np.ndarray, compress_level: int = 6) -> Path:
     """Write a uint8 ``HxW`` or ``HxWx3`` array as PNG (deterministic bytes; level 1 is fast, 9 small), whole
     or not at all (written under a temporary name and renamed)."""
     from PIL import Image
-
-    from showme.outputs import atomic_output
 
     path = Path(path)
     with atomic_output(path) as tmp:

@@ -25,12 +25,13 @@ def _mask_overlay(rgb: np.ndarray, mask: np.ndarray | None) -> np.ndarray:
     return out.clip(0, 255).astype(np.uint8)
 
 
-# what each route measured on the 12 synthetic `--preset bench` sequences (docs/benchmarks.md, 2026-12-16):
-# the share of frame pairs whose relative pose is within 5 cm and 10 degrees
+# what each route measured on the 12 synthetic `--preset bench` sequences (docs/benchmarks.md: with depth
+# 2026-12-15, without depth 2026-12-17 with sfm's one-thread default): the share of frame pairs whose
+# relative pose is within 5 cm and 10 degrees
 ROUTE_QUALITY = {
     "rgbd-odometry": "with depth this route posed 100% of frame pairs within 5 cm & 10° on the 12 synthetic "
                      "bench sequences",
-    "sfm": "without depth this route posed 50.7% of frame pairs within 5 cm & 10° on the 12 synthetic bench "
+    "sfm": "without depth this route posed 53.4% of frame pairs within 5 cm & 10° on the 12 synthetic bench "
            "sequences (texture-poor and small objects are the hard ones): check the camera path for jumps",
 }
 

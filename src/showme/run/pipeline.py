@@ -372,10 +372,9 @@ def _mesh(seq, poses_path: Path, method: str, out_mesh: Path, conf: dict, rec: R
     import trimesh
 
     from showme.data.poses_file import read_poses
+    from showme.outputs import atomic_output, file_record, matches_record
     from showme.recon.run import reconstruct
     from showme.run.colour import vertex_colours
-
-    from showme.outputs import atomic_output, file_record, matches_record
 
     key = stage_key(key, method=method, conf=conf)
     glb = out_mesh.with_suffix(".glb")
