@@ -301,3 +301,42 @@ def test_sampson_distance_is_zero_on_the_epipolar_geometry_and_grows_off_it():
     assert np.allclose(sampson_distance(K, K, T0, T1, p0, p1), 0, atol=1e-6)
     d = sampson_distance(K, K, T0, T1, p0, p1 + np.array([0.0, 3.0]))
     assert np.all(d > 0.1) and np.all(d <= 3.0 + 1e-9)
+
+
+def test_retrieval_pairs_frames_that_see_the_same_side():
+    """Frames 0-9 and 30-39 see one side (words near one set of centres), 10-29 the other: every loop pair
+    joins two frames of the same side, and the first side's frames far apart in time are paired."""
+    from showme.poses.features.retrieval import loop_pairs
+
+    rng = np.random.default_rng(5)
+    words = rng.normal(size=(40, 32)).astype(np.float32) * 10.0
+    side = np.array([0] * 10 + [1] * 20 + [0] * 10)
+    desc = []
+    for k in range(40):
+        own = words[:20] if side[k] == 0 else words[20:]
+        picked = own[rng.integers(0, 20, size=150)]
+        desc.append((picked + rng.normal(scale=0.5, size=picked.shape)).astype(np.float32))
+    pairs = loop_pairs(desc, per_frame=3, min_gap=5, num_words=40, seed=0)
+    assert pairs and all(j - i > 5 for i, j in pairs)
+    assert all(side[i] == side[j] for i, j in pairs), [(i, j) for i, j in pairs if side[i] != side[j]]
+    assert any(i < 10 and j >= 30 for i, j in pairs)  # the loop: the first side seen again at the end
+    assert loop_pairs(desc, per_frame=0, min_gap=5) == [] and loop_pairs([np.zeros((0, 32))] * 3, 2, 1) == []
+
+
+def test_loop_pairs_only_between_frames_whose_orientations_agree():
+    """The hand's gate: frames turned by more than the bound about any axis never pair, even when they
+    look the same (a symmetric object's sides); ``per_frame=-1`` takes every pair the gate allows."""
+    from showme.geometry.rotations import rotvec_to_matrix
+    from showme.poses.features.retrieval import loop_pairs, orientation_agrees
+
+    angles = np.deg2rad(np.arange(0, 360, 10.0))  # 36 frames, 10° apart about y: two full half-turns apart
+    rot = [rotvec_to_matrix(np.array([0.0, a, 0.0])) for a in angles]
+    rot[5] = None  # a frame the hand was not seen in
+    ok = orientation_agrees(rot, 25.0)
+    assert ok[0, 2] and not ok[0, 3] and ok[0, 35] and not ok[5].any() and not ok[:, 5].any()
+    same = [np.tile(np.arange(8, dtype=np.float32), (20, 1)) + k % 2 for k in range(36)]  # all look alike
+    pairs = loop_pairs(same, per_frame=-1, min_gap=1, allowed=ok)
+    assert (0, 2) in pairs and (0, 35) in pairs and (0, 1) not in pairs  # within the gap: sequential pairs
+    assert all(ok[i, j] and j - i > 1 for i, j in pairs) and len(pairs) == int(np.triu(ok, 2).sum())
+    ranked = loop_pairs(same, per_frame=3, min_gap=1, allowed=ok, num_words=4)
+    assert ranked and all(ok[i, j] for i, j in ranked)

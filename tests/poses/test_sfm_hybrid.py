@@ -177,3 +177,68 @@ def test_dilation_band_keeps_only_the_pixels_that_move():
     assert not kept[22:38, 42:40 + r].any()  # and background it is about to cover
     # without frames to compare, the band is kept whole
     assert (dilated_mask(masks[t], kernel, None, t) == whole).all()
+
+
+def test_sfm_adds_loop_pairs_beyond_the_sequential_ones(hand_seq, tmp_path):
+    """Past ``exhaustive_max_frames`` the sequential pairs (here up to 4 frames apart) get retrieved loop
+    pairs further apart, matched by COLMAP into the database; the poses stay right."""
+    import pycolmap
+
+    pf, _ = estimate_poses(hand_seq, "sfm", tmp_path / "poses_sfm.json",
+                           {"exhaustive_max_frames": 20, "overlap": 3, "loop_pairs": 4})
+    assert "4 loop pairs a frame by retrieval" in pf.info["pairing"], pf.info["pairing"]
+    work = tmp_path / f"sfm_{Path(hand_seq).name}"
+    listed = [line.split() for line in (work / "loop_pairs.txt").read_text().splitlines()]
+    assert listed and all(abs(int(a[:-4]) - int(b[:-4])) > 3 for a, b in listed)
+    db = pycolmap.Database.open(str(work / "database.db"))
+    try:
+        names = {im.image_id: int(im.name[:-4]) for im in db.read_all_images()}
+        pair_ids, _ = db.read_two_view_geometries()
+        gaps = [abs(names[a] - names[b]) for a, b in map(pycolmap.pair_id_to_image_pair, pair_ids)]
+    finally:
+        db.close()
+    assert max(gaps) > 4  # a verified pair that sequential matching would not have made
+    res = evaluate_rigid(pf.poses, open_sequence(hand_seq).gt_poses(), metric_scale=False)
+    assert res["rel_pose_quality"]["5cm_10deg"] > 60.0, res["rel_pose_quality"]
+
+
+def test_hybrid_drops_a_largest_sfm_model_that_turns_otherwise_than_the_hand():
+    """A symmetric object's wrong SfM model (here: turning about the opposite axis, as a can whose sides
+    were matched onto each other) is the largest; the hand's rough orientations disagree with it by far
+    more than with a right model, so it is left out and the right, smaller model places its frames."""
+    from showme.geometry.rotations import rotvec_to_matrix
+    from showme.geometry.transforms import make_transform
+    from showme.poses.base import get_method
+
+    rng = np.random.default_rng(2)
+    frames = [f"{i:010d}" for i in range(60)]
+    truth = {f: make_transform(rotvec_to_matrix(np.array([0.0, 0.05 * i, 0.0])), np.array([0.0, 0.0, 0.5]))
+             for i, f in enumerate(frames)}
+    hand = {f: make_transform(rotvec_to_matrix(rng.normal(scale=0.08, size=3)) @ T[:3, :3], T[:3, 3])
+            for f, T in truth.items()}  # the hand: ~8° of noise per frame
+    wrong = {f: make_transform(rotvec_to_matrix(np.array([0.0, -0.05 * i, 0.0])), np.array([0.0, 0.0, 2.0]))
+             for i, f in enumerate(frames)}  # all 60 frames, turning the other way (model units)
+    right = {f: make_transform(truth[f][:3, :3], 4.0 * truth[f][:3, 3]) for f in frames[20:50]}
+    method = get_method("hybrid", {"depth": "off"})
+    placed, used, _, _, dropped = method._place_models([wrong, right], hand, [None, None], [None, None],
+                                                       backbone_free=True)
+    assert [d["model"] for d in dropped] == [0] and dropped[0]["median_rot_disagreement_deg"] > 40.0
+    assert [u["model"] for u in used] == [1] and used[0]["median_rot_disagreement_deg"] < 15.0
+    assert sorted(placed) == frames[20:50]
+    err = [np.rad2deg(np.arccos(np.clip((np.trace(placed[f][:3, :3].T @ truth[f][:3, :3]) - 1) / 2, -1, 1)))
+           for f in placed]
+    assert max(err) < 3.0  # one rotation offset, fitted on 30 noisy frames
+    kept = get_method("hybrid", {"depth": "off", "max_backbone_rot_deg": 180.0})._place_models(
+        [wrong, right], hand, [None, None], [None, None], backbone_free=True)
+    assert kept[1][0]["model"] == 0  # without the check, the wrong model is the backbone
+
+
+def test_every_loop_pair_needs_the_hand_gate(hand_seq, tmp_path):
+    from showme.errors import ShowmeError
+
+    with pytest.raises(ShowmeError, match="loop_pairs.*loop_prior hand"):
+        estimate_poses(hand_seq, "sfm", tmp_path / "p.json", {"loop_pairs": -1, "loop_prior": "none"})
+    with pytest.raises(ShowmeError, match="loop_pairs"):
+        estimate_poses(hand_seq, "sfm", tmp_path / "p.json", {"loop_pairs": -3})
+    assert not (tmp_path / "p.json").exists()
+

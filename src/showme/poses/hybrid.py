@@ -24,8 +24,9 @@ Without depth (the RGB-only route, the paper's setting):
    :func:`robust_model_alignment`), dropping frames that disagree by more than ``outlier_factor``
    times the median; a model with fewer than ``min_shared`` such
    frames, or whose rotations disagree with the hand's by more than ``max_model_rot_deg`` (median),
-   is dropped (the largest model is always kept: it is the backbone; when the hand cannot place it
-   the result has no metric scale). This is what puts the pieces of a broken SfM run into one frame,
+   is dropped. The largest model is the backbone and kept even when the hand cannot place it (the
+   result then has no metric scale), unless its rotations disagree with the hand's by more than
+   ``max_backbone_rot_deg``: a wrong model (a symmetric object's sides folded together). This is what puts the pieces of a broken SfM run into one frame,
    with metric scale.
 3. Each frame takes the pose of the largest model that registers it. In the gaps between SfM frames
    the hand's motion is used, anchored at both ends: with ``E = T_sfm T_hand^-1`` at the last SfM
@@ -175,6 +176,9 @@ class HybridSettings(MaskSettings):
                                          "left out of a model's placement")
     min_shared: int = setting(4, "frames an SfM model must share with the reference to be placed")
     max_model_rot_deg: float = setting(25.0, "a further SfM model whose rotations disagree by more is dropped, degrees")
+    max_backbone_rot_deg: float = setting(
+        40.0, "the largest SfM model too is dropped when its rotations disagree with the hand's by more (median), "
+        "degrees: a wrong model of a symmetric object (right ones disagree by 7-19 on the bench)")
     sigma_frames: float = setting(1.0, "Gaussian width of the final smoothing, frames")
     scale_from: Literal["auto", "hand"] = setting("auto", "SfM's scale from the sensor depth when there is one "
                                                           "(auto), or from the hand")
@@ -251,7 +255,7 @@ class Hybrid(PoseMethod):
         rgb_cues = (c.rgb_cues == "always" or odo is None or any(odo.track.get(f) is None for f in frames)
                     or bool({"sfm", "hand"} & set(sources)))
         if rgb_cues:
-            sfm, sfm_path = cached("sfm", {**common, **c.sfm})
+            sfm, sfm_path = cached("sfm", {**common, "hand": c.hand, **c.sfm})
             hand = cached("hand-smooth", hand_conf)[0].poses
             # the models are placed with the frames where the hand was really seen (not gap-filled ones)
             seen_pf = cached("hand-fixed", hand_conf)[0]
@@ -269,7 +273,7 @@ class Hybrid(PoseMethod):
         depth_scales = list(sfm_info.get("depth_scales") or []) + [None] * len(models)
         if c.scale_from == "hand":
             depth_scales = [None] * len(depth_scales)
-        placed, used, sims, metric = self._place_models(models, reference, centres, depth_scales,
+        placed, used, sims, metric, dropped = self._place_models(models, reference, centres, depth_scales,
                                                         backbone_free=odo is None)
         if odo is not None:
             # the odometry is the backbone; SfM and then the hand (both placed in its frame) fill its gaps
@@ -289,6 +293,7 @@ class Hybrid(PoseMethod):
                     "%d outliers", seq.seq_id, "RGB-D odometry backbone" if odo is not None else "SfM backbone",
                     len(used), n_sfm, n_gap, n_out)
         info = {"backbone": "rgbd-odometry" if odo is not None else "sfm", "models_used": used,
+                "models_dropped": dropped,
                 "sfm_frames": n_sfm, "hand_frames": n_gap, "sfm_model_sizes": sfm_info.get("model_sizes", []),
                 "sfm_failure": sfm_info.get("failure"), "sfm_features": features_label(sfm_info) if "features" in sfm_info else None,
                 "outliers_rejected": n_out, "rgb_cues_run": rgb_cues,
@@ -326,7 +331,7 @@ class Hybrid(PoseMethod):
     def _place_models(self, models, reference, centres, depth_scales, backbone_free: bool):
         """Each SfM model's similarity into the ``reference`` track's frame (see the module docstring)."""
         c = self.conf
-        placed, used, sims, metric = {}, [], {}, True
+        placed, used, sims, metric, dropped = {}, [], {}, True, []
         for k, m in enumerate(models):
             if not m:
                 continue
@@ -342,13 +347,21 @@ class Hybrid(PoseMethod):
             disagreement = float(np.median(rot)) if rot else None
             if k > 0 and (disagreement is None or disagreement > c.max_model_rot_deg):
                 continue
+            if k == 0 and disagreement is not None and disagreement > c.max_backbone_rot_deg:
+                # the largest model turns otherwise than the hand says: a wrong model (a symmetric object's
+                # sides folded onto each other, or still background tracked); the other models and the
+                # hand take its frames
+                logger.warning("hybrid: the largest SfM model (%d frames) disagrees with the hand by %.0f° "
+                               "(median): left out", len(m), disagreement)
+                dropped.append({"model": k, "frames": len(m), "median_rot_disagreement_deg": disagreement})
+                continue
             used.append({"model": k, "frames": len(m), "shared": len(frames),
                          "scale": float(np.cbrt(np.linalg.det(S[:3, :3]))),
                          "median_rot_disagreement_deg": disagreement})
             sims[k] = S
             for f, T in aligned.items():
                 placed.setdefault(f, T)
-        return placed, used, sims, metric
+        return placed, used, sims, metric, dropped
 
     @staticmethod
     def _hand_in(reference: dict, hand: dict) -> dict:

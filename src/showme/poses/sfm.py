@@ -21,8 +21,13 @@
   to the database's keypoints and matches, every pair verified again (``on``; ``auto``: only when the
   features alone register under :data:`AUTO_TRACKS_SHARE` of the frames, the mapper then run again);
 - exhaustive matching for short sequences (up to ``exhaustive_max_frames``), else sequential matching
-  with ``overlap`` neighbours (plus quadratic overlap); loop detection is off (it needs a vocabulary
-  file from the internet);
+  with ``overlap`` neighbours (plus quadratic overlap) and loop pairs: frames further apart whose
+  orientations from the hand (``hand-fixed``, cached beside the poses file) agree within
+  ``loop_max_rot_deg`` (``loop_prior: hand``), every such pair (``loop_pairs: -1``) or the ``N`` a
+  frame that look most alike by a bag of words built from the sequence's own descriptors
+  (:mod:`showme.poses.features.retrieval`; COLMAP's vocabulary-tree loop detection needs a file from
+  the internet). By appearance alone (``loop_prior: none``, or every pair) the sides of a symmetric
+  object pair up: matched exhaustively, the textured can's 300 frames made one model 178° off;
 - incremental mapping with several models allowed (``mapper: incremental``, the default), or
   COLMAP's global mapper (GLOMAP: rotation averaging, then positions; ``global``), or the global
   one when the incremental one leaves frames out (``both``); the largest model wins; frames it does
@@ -146,6 +151,19 @@ def normalise_contrast(rgb: np.ndarray, clip: float = 3.0) -> np.ndarray:
     return cv2.cvtColor(lab, cv2.COLOR_LAB2RGB)
 
 
+def _database_descriptors(db: Path, names: list[str]) -> list[np.ndarray]:
+    """The descriptors COLMAP's extraction wrote into ``db`` for each of ``names`` (``N x 128`` uint8 for
+    SIFT; an image not in the database gives an empty array)."""
+    pycolmap = _import_pycolmap()
+    database = pycolmap.Database.open(str(db))
+    try:
+        ids = {image.name: image.image_id for image in database.read_all_images()}
+        return [np.asarray(database.read_descriptors(ids[n]).data) if n in ids else np.zeros((0, 128), np.uint8)
+                for n in names]
+    finally:
+        database.close()
+
+
 def _import_pycolmap():
     try:
         import pycolmap
@@ -228,6 +246,14 @@ class SfmSettings(MaskSettings):
                                  "texture-poor can)")
     exhaustive_max_frames: int = setting(60, "exhaustive matching up to this many frames, else sequential")
     overlap: int = setting(12, "sequential matching: neighbours each side (plus quadratic overlap)")
+    loop_pairs: int = setting(-1, "beyond exhaustive_max_frames, loop pairs further apart than the overlap: -1 (the "
+                              "default) every pair that loop_prior allows; N > 0 the N a frame that look most "
+                              "alike among them (retrieval over the sequence's own descriptors); 0 none")
+    loop_prior: Literal["hand", "none"] = setting(
+        "hand", "loop pairs only between frames whose rough orientations from the hand (hand-fixed) agree within "
+        "loop_max_rot_deg (none: by appearance alone; a symmetric object then gets false loops)")
+    loop_max_rot_deg: float = setting(30.0, "loop_prior hand: largest rotation between a loop pair's frames, degrees")
+    hand: Literal["auto", "right", "left"] = setting("auto", "which hand holds the object (loop_prior hand)")
     min_model_size: int = setting(3, "frames of the smallest model kept")
     num_threads: int = setting(1, "COLMAP's threads (1: the same models on every run; -1: all cores, faster, but "
                                   "the models change from run to run)")
@@ -266,6 +292,9 @@ class SfmSettings(MaskSettings):
             self.fail("verify_min_inlier_ratio", "within 0-1", "e.g. --set verify_min_inlier_ratio=0.5")
         if self.max_matches_per_pair < 0:
             self.fail("max_matches_per_pair", "0 or more", "e.g. --set max_matches_per_pair=200 (0: all)")
+        if self.loop_pairs < -1 or (self.loop_pairs == -1 and self.loop_prior == "none"):
+            self.fail("loop_pairs", "0 or more, or -1 (every pair the hand's orientations allow, with loop_prior hand)",
+                      "e.g. --set loop_pairs=20 (or raise exhaustive_max_frames to match every pair)")
         from showme.poses.features.tracks import TrackSettings
 
         TrackSettings.from_dict(self.tracker)  # unknown keys, wrong types and gaps under 2: one-line errors
@@ -348,7 +377,7 @@ class StructureFromMotion(PoseMethod):
         db = work / "database.db"
         if backend.name == "sift":
             pairing = self._sift_database(seq, db, img_dir, mask_dir, names, dict(zip(names, factors)),
-                                          masks.source != "none", timings)
+                                          masks.source != "none", timings, work_dir)
         else:
             pairing = self._learned_database(seq, backend, components, db, img_dir, mask_dir, names, work_dir,
                                              masks.source, timings)
@@ -488,7 +517,7 @@ class StructureFromMotion(PoseMethod):
         return pairing + ", point tracks"
 
     def _sift_database(self, seq: Sequence, db: Path, img_dir: Path, mask_dir: Path, names: list[str],
-                       factors: dict[str, float], use_masks: bool, timings: dict) -> str:
+                       factors: dict[str, float], use_masks: bool, timings: dict, work_dir=None) -> str:
         """COLMAP's SIFT extraction and matching into ``db``, each image's thresholds scaled by its
         ``factors[name]`` (:func:`contrast_factor`); returns the pairing used."""
         from showme.poses.features.colmap_db import pairing_label
@@ -535,8 +564,39 @@ class StructureFromMotion(PoseMethod):
             pair.quadratic_overlap = True
             pair.loop_detection = False
             pycolmap.match_sequential(db, matching_options=match, pairing_options=pair, device=pycolmap.Device.cpu)
+            loops = self._loop_pairs(seq, names, _database_descriptors(db, names), work_dir)
+            if loops:
+                pair_file = db.with_name("loop_pairs.txt")
+                pair_file.write_text("".join(f"{names[i]} {names[j]}\n" for i, j in loops))
+                imported = pycolmap.ImportedPairingOptions()
+                imported.match_list_path = pair_file
+                pycolmap.match_image_pairs(db, matching_options=match, pairing_options=imported,
+                                           device=pycolmap.Device.cpu)
+            if c.loop_pairs:
+                logger.info("%s [sfm]: %d loop pairs by retrieval", seq.seq_id, len(loops))
         timings["match_s"] = time.perf_counter() - t0
-        return pairing_label(len(names), c.exhaustive_max_frames, c.overlap)
+        return pairing_label(len(names), c.exhaustive_max_frames, c.overlap, c.loop_pairs, c.loop_prior)
+
+    def _loop_pairs(self, seq: Sequence, names: list[str], descriptors: list[np.ndarray],
+                    work_dir) -> list[tuple[int, int]]:
+        """Pairs beyond the sequential ones (:mod:`showme.poses.features.retrieval`) between frames whose
+        hand orientations agree (``loop_prior: hand``; the ``hand-fixed`` poses, cached in ``work_dir``
+        as ``poses_hand-fixed.json``); none for a sequence short enough to be matched exhaustively."""
+        from showme.poses.features.retrieval import loop_pairs, orientation_agrees
+
+        c = self.conf
+        if len(descriptors) <= c.exhaustive_max_frames or c.loop_pairs == 0:
+            return []
+        allowed = None
+        if c.loop_prior == "hand":
+            from showme.poses.run import estimate_poses
+
+            hand_file = None if work_dir is None else Path(work_dir) / "poses_hand-fixed.json"
+            hand, _ = estimate_poses(seq, "hand-fixed", hand_file,
+                                     {"masks": c.masks, "sleeve_rgb": c.sleeve_rgb, "hand": c.hand})
+            rot = [None if hand.poses.get(n[:-4]) is None else np.asarray(hand.poses[n[:-4]])[:3, :3] for n in names]
+            allowed = orientation_agrees(rot, c.loop_max_rot_deg)
+        return loop_pairs(descriptors, c.loop_pairs, min_gap=c.overlap, allowed=allowed, seed=c.seed)
 
     def _learned_database(self, seq: Sequence, backend, components, db: Path, img_dir: Path, mask_dir: Path,
                           names: list[str], work_dir, mask_source: str, timings: dict) -> str:
@@ -556,6 +616,7 @@ class StructureFromMotion(PoseMethod):
         timings["extract_s"] = time.perf_counter() - t0
         t0 = time.perf_counter()
         pairs = image_pairs(len(names), c.exhaustive_max_frames, c.overlap)
+        pairs = sorted(set(pairs) | set(self._loop_pairs(seq, names, [f.descriptors for f in feats], work_dir)))
         matches = match_features(matcher, feats, names, pairs, cache, extractor)
         timings["match_s"] = time.perf_counter() - t0
         t0 = time.perf_counter()
@@ -568,4 +629,4 @@ class StructureFromMotion(PoseMethod):
         timings["verify_s"] = time.perf_counter() - t0
         logger.info("%s [sfm %s]: %d keypoints per frame (median), %d pairs matched, %d verified", seq.seq_id,
                     backend.name, int(np.median([len(f) for f in feats])) if feats else 0, len(pairs), verified)
-        return f"{pairing_label(len(names), c.exhaustive_max_frames, c.overlap)}, {backend.name}"
+        return f"{pairing_label(len(names), c.exhaustive_max_frames, c.overlap, c.loop_pairs, c.loop_prior)}, {backend.name}"

@@ -124,11 +124,16 @@ def image_pairs(num_frames: int, exhaustive_max_frames: int, overlap: int, quadr
     return sorted(pairs)
 
 
-def pairing_label(num_frames: int, exhaustive_max_frames: int, overlap: int) -> str:
-    """How :func:`image_pairs` (and COLMAP's own matchers in ``sfm``) pair ``num_frames`` frames, in words."""
+def pairing_label(num_frames: int, exhaustive_max_frames: int, overlap: int, loop_pairs: int = 0,
+                  loop_prior: str = "none") -> str:
+    """How :func:`image_pairs` (and COLMAP's own matchers in ``sfm``, with ``loop_pairs`` retrieved pairs
+    a frame, gated by the ``loop_prior``'s orientations) pair ``num_frames`` frames, in words."""
     if num_frames <= exhaustive_max_frames:
         return "exhaustive"
-    return f"sequential (overlap {overlap}, quadratic)"
+    gate = " among frames the hand sees alike" if loop_prior == "hand" else ""
+    loops = (f", {loop_pairs} loop pairs a frame by retrieval{gate}" if loop_pairs > 0
+             else f", every loop pair{gate}" if loop_pairs < 0 else "")
+    return f"sequential (overlap {overlap}, quadratic{loops})"
 
 
 def add_tracks(db_path: Path, names: list[str], tracks, pairs: list[tuple[int, int]], min_matches: int = 15) -> int:
