@@ -252,7 +252,8 @@ class SfmSettings(MaskSettings):
     loop_prior: Literal["hand", "none"] = setting(
         "hand", "loop pairs only between frames whose rough orientations from the hand (hand-fixed) agree within "
         "loop_max_rot_deg (none: by appearance alone; a symmetric object then gets false loops)")
-    loop_max_rot_deg: float = setting(30.0, "loop_prior hand: largest rotation between a loop pair's frames, degrees")
+    loop_max_rot_deg: float = setting(60.0, "loop_prior hand: largest rotation between a loop pair's frames by the "
+                                            "hand, degrees (its own rotations are 10-30° off)")
     hand: Literal["auto", "right", "left"] = setting("auto", "which hand holds the object (loop_prior hand)")
     min_model_size: int = setting(3, "frames of the smallest model kept")
     num_threads: int = setting(1, "COLMAP's threads (1: the same models on every run; -1: all cores, faster, but "
@@ -564,7 +565,7 @@ class StructureFromMotion(PoseMethod):
             pair.quadratic_overlap = True
             pair.loop_detection = False
             pycolmap.match_sequential(db, matching_options=match, pairing_options=pair, device=pycolmap.Device.cpu)
-            loops = self._loop_pairs(seq, names, _database_descriptors(db, names), work_dir)
+            loops = self._loop_pairs(seq, names, _database_descriptors(db, names), work_dir, timings)
             if loops:
                 pair_file = db.with_name("loop_pairs.txt")
                 pair_file.write_text("".join(f"{names[i]} {names[j]}\n" for i, j in loops))
@@ -573,15 +574,16 @@ class StructureFromMotion(PoseMethod):
                 pycolmap.match_image_pairs(db, matching_options=match, pairing_options=imported,
                                            device=pycolmap.Device.cpu)
             if c.loop_pairs:
-                logger.info("%s [sfm]: %d loop pairs by retrieval", seq.seq_id, len(loops))
-        timings["match_s"] = time.perf_counter() - t0
+                logger.info("%s [sfm]: %d loop pairs", seq.seq_id, len(loops))
+        timings["match_s"] = time.perf_counter() - t0 - timings.get("loop_prior_s", 0.0)  # the hand apart
         return pairing_label(len(names), c.exhaustive_max_frames, c.overlap, c.loop_pairs, c.loop_prior)
 
     def _loop_pairs(self, seq: Sequence, names: list[str], descriptors: list[np.ndarray],
-                    work_dir) -> list[tuple[int, int]]:
+                    work_dir, timings: dict) -> list[tuple[int, int]]:
         """Pairs beyond the sequential ones (:mod:`showme.poses.features.retrieval`) between frames whose
         hand orientations agree (``loop_prior: hand``; the ``hand-fixed`` poses, cached in ``work_dir``
-        as ``poses_hand-fixed.json``); none for a sequence short enough to be matched exhaustively."""
+        as ``poses_hand-fixed.json``; its seconds in ``timings["loop_prior_s"]``); none for a sequence short
+        enough to be matched exhaustively."""
         from showme.poses.features.retrieval import loop_pairs, orientation_agrees
 
         c = self.conf
@@ -591,11 +593,13 @@ class StructureFromMotion(PoseMethod):
         if c.loop_prior == "hand":
             from showme.poses.run import estimate_poses
 
+            t0 = time.perf_counter()
             hand_file = None if work_dir is None else Path(work_dir) / "poses_hand-fixed.json"
             hand, _ = estimate_poses(seq, "hand-fixed", hand_file,
                                      {"masks": c.masks, "sleeve_rgb": c.sleeve_rgb, "hand": c.hand})
             rot = [None if hand.poses.get(n[:-4]) is None else np.asarray(hand.poses[n[:-4]])[:3, :3] for n in names]
             allowed = orientation_agrees(rot, c.loop_max_rot_deg)
+            timings["loop_prior_s"] = time.perf_counter() - t0
         return loop_pairs(descriptors, c.loop_pairs, min_gap=c.overlap, allowed=allowed, seed=c.seed)
 
     def _learned_database(self, seq: Sequence, backend, components, db: Path, img_dir: Path, mask_dir: Path,
@@ -616,9 +620,10 @@ class StructureFromMotion(PoseMethod):
         timings["extract_s"] = time.perf_counter() - t0
         t0 = time.perf_counter()
         pairs = image_pairs(len(names), c.exhaustive_max_frames, c.overlap)
-        pairs = sorted(set(pairs) | set(self._loop_pairs(seq, names, [f.descriptors for f in feats], work_dir)))
+        pairs = sorted(set(pairs) | set(self._loop_pairs(seq, names, [f.descriptors for f in feats], work_dir,
+                                                          timings)))
         matches = match_features(matcher, feats, names, pairs, cache, extractor)
-        timings["match_s"] = time.perf_counter() - t0
+        timings["match_s"] = time.perf_counter() - t0 - timings.get("loop_prior_s", 0.0)  # the hand apart
         t0 = time.perf_counter()
         fids = [n[:-4] for n in names]
         write_database(db, names, [seq.intrinsics(f) for f in fids], feats,

@@ -31,7 +31,7 @@ def _mask_overlay(rgb: np.ndarray, mask: np.ndarray | None) -> np.ndarray:
 ROUTE_QUALITY = {
     "rgbd-odometry": "with depth this route posed 100% of frame pairs within 5 cm & 10° on the 12 synthetic "
                      "bench sequences",
-    "sfm": "without depth this route posed 55.9% of frame pairs within 5 cm & 10° on the 12 synthetic bench "
+    "sfm": "without depth this route posed 57.2% of frame pairs within 5 cm & 10° on the 12 synthetic bench "
            "sequences (texture-poor and small objects are the hard ones): check the camera path for jumps",
 }
 
