@@ -26,8 +26,8 @@ Without depth (the RGB-only route, the paper's setting):
    frames, or whose rotations disagree with the hand's by more than ``max_model_rot_deg`` (median),
    is dropped. The largest model is the backbone and kept even when the hand cannot place it (the
    result then has no metric scale), unless its rotations disagree with the hand's by more than
-   ``max_backbone_rot_deg``: a wrong model (a symmetric object's sides folded together). This is what puts the pieces of a broken SfM run into one frame,
-   with metric scale.
+   ``max_backbone_rot_deg``: a wrong model (a symmetric object's sides folded together). This is
+   what puts the pieces of a broken SfM run into one frame, with metric scale.
 3. Each frame takes the pose of the largest model that registers it. In the gaps between SfM frames
    the hand's motion is used, anchored at both ends: with ``E = T_sfm T_hand^-1`` at the last SfM
    frame before and the first after, the frame's pose is ``interp(E_before, E_after) T_hand``.
@@ -274,7 +274,7 @@ class Hybrid(PoseMethod):
         if c.scale_from == "hand":
             depth_scales = [None] * len(depth_scales)
         placed, used, sims, metric, dropped = self._place_models(models, reference, centres, depth_scales,
-                                                        backbone_free=odo is None)
+                                                                 backbone_free=odo is None)
         if odo is not None:
             # the odometry is the backbone; SfM and then the hand (both placed in its frame) fill its gaps
             out = {f: odo.track.get(f) for f in frames}
