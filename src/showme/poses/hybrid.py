@@ -255,7 +255,7 @@ class Hybrid(PoseMethod):
         rgb_cues = (c.rgb_cues == "always" or odo is None or any(odo.track.get(f) is None for f in frames)
                     or bool({"sfm", "hand"} & set(sources)))
         if rgb_cues:
-            sfm, sfm_path = cached("sfm", {**common, "hand": c.hand, **c.sfm})
+            sfm, sfm_path = cached("sfm", {**hand_conf, **c.sfm})  # sfm's loop pairs use the hand too
             hand = cached("hand-smooth", hand_conf)[0].poses
             # the models are placed with the frames where the hand was really seen (not gap-filled ones)
             seen_pf = cached("hand-fixed", hand_conf)[0]

@@ -43,7 +43,7 @@ import shutil
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import ClassVar, Literal
+from typing import Callable, ClassVar, Literal
 
 import numpy as np
 
@@ -565,7 +565,7 @@ class StructureFromMotion(PoseMethod):
             pair.quadratic_overlap = True
             pair.loop_detection = False
             pycolmap.match_sequential(db, matching_options=match, pairing_options=pair, device=pycolmap.Device.cpu)
-            loops = self._loop_pairs(seq, names, _database_descriptors(db, names), work_dir, timings)
+            loops = self._loop_pairs(seq, names, lambda: _database_descriptors(db, names), work_dir, timings)
             if loops:
                 pair_file = db.with_name("loop_pairs.txt")
                 pair_file.write_text("".join(f"{names[i]} {names[j]}\n" for i, j in loops))
@@ -578,16 +578,17 @@ class StructureFromMotion(PoseMethod):
         timings["match_s"] = time.perf_counter() - t0 - timings.get("loop_prior_s", 0.0)  # the hand apart
         return pairing_label(len(names), c.exhaustive_max_frames, c.overlap, c.loop_pairs, c.loop_prior)
 
-    def _loop_pairs(self, seq: Sequence, names: list[str], descriptors: list[np.ndarray],
+    def _loop_pairs(self, seq: Sequence, names: list[str], descriptors: Callable[[], list[np.ndarray]],
                     work_dir, timings: dict) -> list[tuple[int, int]]:
         """Pairs beyond the sequential ones (:mod:`showme.poses.features.retrieval`) between frames whose
         hand orientations agree (``loop_prior: hand``; the ``hand-fixed`` poses, cached in ``work_dir``
         as ``poses_hand-fixed.json``; its seconds in ``timings["loop_prior_s"]``); none for a sequence short
-        enough to be matched exhaustively."""
-        from showme.poses.features.retrieval import loop_pairs, orientation_agrees
+        enough to be matched exhaustively. ``descriptors()`` gives each frame's descriptors: called only
+        when the pairs are ranked by appearance (``loop_pairs > 0``)."""
+        from showme.poses.features.retrieval import allowed_pairs, loop_pairs, orientation_agrees
 
         c = self.conf
-        if len(descriptors) <= c.exhaustive_max_frames or c.loop_pairs == 0:
+        if len(names) <= c.exhaustive_max_frames or c.loop_pairs == 0:
             return []
         allowed = None
         if c.loop_prior == "hand":
@@ -600,7 +601,9 @@ class StructureFromMotion(PoseMethod):
             rot = [None if hand.poses.get(n[:-4]) is None else np.asarray(hand.poses[n[:-4]])[:3, :3] for n in names]
             allowed = orientation_agrees(rot, c.loop_max_rot_deg)
             timings["loop_prior_s"] = time.perf_counter() - t0
-        return loop_pairs(descriptors, c.loop_pairs, min_gap=c.overlap, allowed=allowed, seed=c.seed)
+        if c.loop_pairs < 0:  # every pair the hand's gate allows (the settings check asks for the gate)
+            return allowed_pairs(allowed, c.overlap)
+        return loop_pairs(descriptors(), c.loop_pairs, min_gap=c.overlap, allowed=allowed, seed=c.seed)
 
     def _learned_database(self, seq: Sequence, backend, components, db: Path, img_dir: Path, mask_dir: Path,
                           names: list[str], work_dir, mask_source: str, timings: dict) -> str:
@@ -620,8 +623,8 @@ class StructureFromMotion(PoseMethod):
         timings["extract_s"] = time.perf_counter() - t0
         t0 = time.perf_counter()
         pairs = image_pairs(len(names), c.exhaustive_max_frames, c.overlap)
-        pairs = sorted(set(pairs) | set(self._loop_pairs(seq, names, [f.descriptors for f in feats], work_dir,
-                                                          timings)))
+        pairs = sorted(set(pairs) | set(self._loop_pairs(seq, names, lambda: [f.descriptors for f in feats],
+                                                          work_dir, timings)))
         matches = match_features(matcher, feats, names, pairs, cache, extractor)
         timings["match_s"] = time.perf_counter() - t0 - timings.get("loop_prior_s", 0.0)  # the hand apart
         t0 = time.perf_counter()

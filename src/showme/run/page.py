@@ -26,7 +26,7 @@ def _mask_overlay(rgb: np.ndarray, mask: np.ndarray | None) -> np.ndarray:
 
 
 # what each route measured on the 12 synthetic `--preset bench` sequences (docs/benchmarks.md: with depth
-# 2026-12-15, without depth 2026-12-17 with sfm's one-thread default): the share of frame pairs whose
+# 2026-12-15, without depth 2026-12-18 with sfm's loop pairs): the share of frame pairs whose
 # relative pose is within 5 cm and 10 degrees
 ROUTE_QUALITY = {
     "rgbd-odometry": "with depth this route posed 100% of frame pairs within 5 cm & 10° on the 12 synthetic "

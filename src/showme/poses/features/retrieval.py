@@ -74,8 +74,7 @@ def loop_pairs(descriptors: list[np.ndarray], per_frame: int, min_gap: int, allo
     repeats. ``per_frame < 0`` with ``allowed``: every allowed pair that far apart, unranked."""
     n = len(descriptors)
     if per_frame < 0 and allowed is not None:  # every allowed pair, no ranking
-        i, j = np.nonzero(np.triu(np.asarray(allowed, bool), k=min_gap + 1))
-        return list(zip(i.tolist(), j.tolist()))
+        return allowed_pairs(allowed, min_gap)
     if per_frame <= 0 or n < 2 or not any(len(d) for d in descriptors):
         return []
     vec = bow_vectors(descriptors, visual_words(descriptors, num_words, seed=seed), seed=seed)
@@ -93,16 +92,22 @@ def loop_pairs(descriptors: list[np.ndarray], per_frame: int, min_gap: int, allo
     return sorted(pairs)
 
 
+def allowed_pairs(allowed: np.ndarray, min_gap: int) -> list[tuple[int, int]]:
+    """Every pair ``(i, j)``, ``j - i > min_gap``, that ``allowed`` (``N x N`` boolean) allows, sorted."""
+    i, j = np.nonzero(np.triu(np.asarray(allowed, bool), k=min_gap + 1))
+    return list(zip(i.tolist(), j.tolist()))
+
+
 def orientation_agrees(rotations: list[np.ndarray | None], max_deg: float) -> np.ndarray:
     """``N x N`` boolean: frames ``i`` and ``j`` both have a rough rotation (``3x3`` ``cam_from_obj``, or
     ``None``) and the object's relative rotation between them, ``R_i R_j^T``, is at most ``max_deg``."""
+    from showme.geometry.rotations import geodesic_distance
+
     n = len(rotations)
     has = np.array([R is not None for R in rotations])
-    out = np.zeros((n, n), bool)
     if not has.any():
-        return out
+        return np.zeros((n, n), bool)
     R = np.stack([np.asarray(r, float) if r is not None else np.eye(3) for r in rotations])
-    # trace(R_i R_j^T) = <R_i, R_j>_F
-    cos = (np.einsum("iab,jab->ij", R, R) - 1.0) / 2.0
-    out = np.arccos(np.clip(cos, -1.0, 1.0)) <= np.deg2rad(max_deg)
-    return out & has[:, None] & has[None]
+    # the angle of R_i^T R_j is that of R_i R_j^T (the same trace)
+    angle = geodesic_distance(np.broadcast_to(R[:, None], (n, n, 3, 3)), np.broadcast_to(R[None], (n, n, 3, 3)))
+    return (angle <= np.deg2rad(max_deg)) & has[:, None] & has[None]
