@@ -11,11 +11,16 @@ Prints, per sequence and overall:
   keypoints plus 5 mm noise ("manual" clicks) and from the detector.
 
     python benchmarks/bench_annotate.py [--sequences 4] [--frames 60] [--refine-frames 60] [--out bench_data/annotate]
+        [--track LABEL:KEY=VALUE,...] [--track-only]
+
+``--track`` (repeatable) adds a tracker variant measured in the same run beside the default, e.g.
+``--track open3d:icp_solver=open3d``; ``--track-only`` leaves out the hand registration and refinement.
 """
 
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import time
 from pathlib import Path
@@ -67,6 +72,8 @@ def main() -> None:
     ap.add_argument("--perturb-deg", type=float, default=2.0)
     ap.add_argument("--perturb-mm", type=float, default=3.0)
     ap.add_argument("--out", type=Path, default=Path("bench_data/annotate"))
+    ap.add_argument("--track", action="append", default=[], help="LABEL:KEY=VALUE,... a tracker variant (TrackConfig)")
+    ap.add_argument("--track-only", action="store_true", help="only segmentation and ICP tracking")
     args = ap.parse_args()
 
     from showme.geometry.clouds import ScanModel
@@ -80,6 +87,12 @@ def main() -> None:
     from showme.data.sequence import open_sequence
     from showme.geometry.transforms import invert, transform_points
 
+    variants = {"": TrackConfig()}
+    for text in args.track:
+        label, _, pairs = text.partition(":")
+        kv = dict(p.split("=", 1) for p in pairs.split(",") if p)
+        base = TrackConfig()
+        variants[label] = TrackConfig(**{k: type(getattr(base, k))(v) for k, v in kv.items()})
     noisy = _dataset(args.out / "noisy", args.sequences, args.frames, True)
     clean = _dataset(args.out / "clean", args.sequences, args.frames, False)
     rows, seg_all, summary = [], [], {}
@@ -104,13 +117,18 @@ def main() -> None:
             root = work / label
             if label == "gt_depth":
                 segment_sequence(s, root)
-            for init_name, init in (("gt_init", gt[s.frame_ids[0]]), ("global", None)):
+            for (init_name, init), (vname, tcfg) in itertools.product(
+                    (("gt_init", gt[s.frame_ids[0]]), ("global", None)), variants.items()):
                 t0 = time.time()
-                res = track_sequence(model, lambda f: frame_points(s, root, f), s.frame_ids, TrackConfig(), init)
+                res = track_sequence(model, lambda f: frame_points(s, root, f), s.frame_ids, tcfg, init)
                 e = np.array([_errors(res.poses[f], gt[f], model.centre) for f in s.frame_ids if res.poses[f] is not None])
-                row[f"icp_{label}_{init_name}"] = {"rot_med": float(np.median(e[:, 0])), "trans_med": float(np.median(e[:, 1])),
+                row[f"icp_{label}_{init_name}{'_' + vname if vname else ''}"] = {"rot_med": float(np.median(e[:, 0])), "trans_med": float(np.median(e[:, 1])),
                                                    "posed": len(e), "frames": len(s.frame_ids),
                                                    "s_per_frame": (time.time() - t0) / len(s.frame_ids)}
+        if args.track_only:
+            rows.append(row)
+            print(json.dumps(row), flush=True)
+            continue
         # hand registration
         f0 = seq.frame_ids[0]
         kp_gt = transform_points(invert(gt[f0]), seq.joints(f0))
@@ -147,14 +165,18 @@ def main() -> None:
         print(f"  {r['sequence']} {r['object']:<45} IoU {r['seg_iou']:.3f}")
     print(f"  mean over all frames: {np.mean(seg_all):.3f}  (target >= 0.9)")
     print("\n## ICP tracking: median rotation error (deg) / translation of the scan centre (mm), frames posed")
-    for label in ("gt_depth", "noisy"):
-        for init in ("gt_init", "global"):
-            key = f"icp_{label}_{init}"
-            vals = [r[key] for r in rows]
-            cells = "  ".join(f"{v['rot_med']:.2f}/{v['trans_med']:.2f} ({v['posed']}/{v['frames']})" for v in vals)
-            print(f"  {label:<9} {init:<8} {cells}   median over sequences {np.median([v['rot_med'] for v in vals]):.2f} deg "
-                  f"/ {np.median([v['trans_med'] for v in vals]):.2f} mm, {np.mean([v['s_per_frame'] for v in vals]):.2f} s/frame")
+    for label, init, vname in itertools.product(("gt_depth", "noisy"), ("gt_init", "global"), variants):
+        key = f"icp_{label}_{init}{'_' + vname if vname else ''}"
+        vals = [r[key] for r in rows]
+        cells = "  ".join(f"{v['rot_med']:.2f}/{v['trans_med']:.2f} ({v['posed']}/{v['frames']})" for v in vals)
+        print(f"  {label:<9} {init:<8} {vname or 'default':<8} {cells}   median over sequences "
+              f"{np.median([v['rot_med'] for v in vals]):.2f} deg / {np.median([v['trans_med'] for v in vals]):.2f} mm, "
+              f"{np.mean([v['s_per_frame'] for v in vals]):.2f} s/frame")
     print("  (targets from GT depth: rotation < 2 deg, translation < 5 mm)")
+    if args.track_only:
+        summary["rows"] = rows
+        (args.out / "bench_annotate_track.json").write_text(json.dumps(summary, indent=1))
+        return
     print(f"\n## Refinement of GT poses perturbed by {args.perturb_deg} deg / {args.perturb_mm} mm per frame")
     for r in rows:
         if "refine" in r:

@@ -8,6 +8,9 @@ sequence: `poses_sfm.json`, `detections_*.json`) and prints, for each sequence's
 - the detector's keypoints: the 21 keypoints triangulated through the model's poses (model units)
   against the sequence's metric hand shape from the detector (`hand-fixed`'s), the median ratio of
   their bone lengths (and of the palm's), with the spread (median absolute deviation) of the ratios;
+- the person's hand against the detector's (``hand/det``): the GT hand's summed bone lengths over
+  those of the sequence's metric hand shape from the detector (``hand-fixed``'s). A scale taken from
+  an average hand is off by this factor even with perfect keypoints, so it bounds every route above;
 then the share of sequences within 10% of the truth for each.
 
 Run: .venv/bin/python benchmarks/bench_scale.py [DATA] [--out bench_data/poses_band_off] [--sequences ID,...]
@@ -53,8 +56,8 @@ def main() -> None:
     keep = set(args.sequences.split(",")) if args.sequences != "all" else None
     print("scale of the largest SfM model against the truth (1.000: right; within 10%: 0.9-1.1)\n")
     print(f"{'sequence':15s} {'object':22s} {'frames':>6s} {'truth m/unit':>12s} {'hand depth':>10s} "
-          f"{'bones':>6s} {'(MAD)':>6s} {'palm':>6s} {'(MAD)':>6s}")
-    hits = {"hand depth": [], "bones": [], "palm": []}
+          f"{'bones':>6s} {'(MAD)':>6s} {'palm':>6s} {'(MAD)':>6s} {'hand/det':>8s}")
+    hits = {"hand depth": [], "bones": [], "palm": [], "hand/det": []}
     for seq in open_dataset(args.data):
         if keep is not None and seq.seq_id not in keep:
             continue
@@ -84,10 +87,17 @@ def main() -> None:
         else:
             bones, palm = length_ratio(shape, tri, BONES), length_ratio(shape, tri, PALM)
             bones, palm = (bones[0] / truth, bones[1]), (palm[0] / truth, palm[1])
-        for k, v in (("hand depth", by_depth), ("bones", bones[0]), ("palm", palm[0])):
+        joints = seq.gt_joints()
+        size = float("nan")
+        if joints and shape is not None:
+            i, j = np.array(BONES).T
+            true_hand = joints[sorted(joints)[0]]
+            size = float(np.linalg.norm(true_hand[i] - true_hand[j], axis=1).sum()
+                         / np.linalg.norm(shape[i] - shape[j], axis=1).sum())
+        for k, v in (("hand depth", by_depth), ("bones", bones[0]), ("palm", palm[0]), ("hand/det", size)):
             hits[k].append(bool(abs(v - 1.0) <= 0.1))
         print(f"{seq.seq_id:15s} {str(seq.meta.get('object'))[:22]:22s} {len(model):6d} {truth:12.4f} {by_depth:10.3f} "
-              f"{bones[0]:6.3f} {bones[1]:6.3f} {palm[0]:6.3f} {palm[1]:6.3f}")
+              f"{bones[0]:6.3f} {bones[1]:6.3f} {palm[0]:6.3f} {palm[1]:6.3f} {size:8.3f}")
     print()
     for k, v in hits.items():
         print(f"{k:10s}: within 10% of the truth on {sum(v)}/{len(v)} sequences")

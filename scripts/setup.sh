@@ -12,8 +12,8 @@ extras="${1:-}"
 PY="${PYTHON:-python3.11}"
 command -v "$PY" >/dev/null 2>&1 || PY=python3
 
-# Debian packages: EGL and Mesa for offscreen rendering (moderngl on llvmpipe).
-DEB_PACKAGES="${SHOWME_DEB_PACKAGES:-libegl1 libgl1 libegl-mesa0 libgl1-mesa-dri libgles2}"
+# Debian packages: EGL and Mesa for offscreen rendering (moderngl on llvmpipe); libusb for open3d-cpu.
+DEB_PACKAGES="${SHOWME_DEB_PACKAGES:-libegl1 libgl1 libegl-mesa0 libgl1-mesa-dri libgles2 libusb-1.0-0}"
 # the tests open the HTML report in a real headless browser
 case ",$extras," in *,test,*) DEB_PACKAGES="$DEB_PACKAGES chromium" ;; esac
 missing=""

@@ -19,6 +19,7 @@ The result is ``cam_from_obj`` per frame (``null`` for skipped frames), written 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 
@@ -45,8 +46,14 @@ class TrackConfig:
         global_retry_frames: after a global registration, the next one is tried this many frames later
             at the earliest (each costs seconds); the frames between are tried from the last pose only.
         global_voxel_m: voxel size of the FPFH global registration (features over 5 voxels).
-        ransac_iterations: RANSAC hypotheses of the global registration.
+        fpfh_max_nn: neighbours at most of each FPFH descriptor (within its 5-voxel radius).
+        ransac_iterations: RANSAC hypotheses of the global registration at most (it stops earlier at 0.999
+            confidence).
         scan_samples: points sampled on the scan.
+        icp_solver: ``own`` (each step pairs only front-facing scan points, one Gauss-Newton step per
+            radius) or ``open3d`` (Open3D's point-to-plane ICP with its Tukey loss, ``icp_levels``
+            radii of ``iterations / icp_levels`` steps each, without the front-facing check: a frame
+            point then also pairs with the inside of a thin wall, docs/benchmarks.md).
     """
 
     frame_voxel_m: float = 0.0025
@@ -56,7 +63,8 @@ class TrackConfig:
     tukey_c_m: float = 0.004
     min_inlier_fraction: float = 0.6
     global_voxel_m: float = 0.005
-    ransac_iterations: int = 20000
+    fpfh_max_nn: int = 400
+    ransac_iterations: int = 1000000
     global_attempts: int = 2
     global_retry_frames: int = 5
     good_inlier_fraction: float = 0.9
@@ -64,6 +72,8 @@ class TrackConfig:
     accept_inlier_fraction: float = 0.5
     scan_samples: int = 60000
     seed: int = 0
+    icp_solver: Literal["own", "open3d"] = "own"
+    icp_levels: int = 5
 
 
 def icp_point_to_plane(model: ScanModel, X_cam: np.ndarray, obj_from_cam: np.ndarray,
@@ -73,6 +83,14 @@ def icp_point_to_plane(model: ScanModel, X_cam: np.ndarray, obj_from_cam: np.nda
     Each iteration solves the Tukey-weighted linearised problem for a small motion ``(omega, v)``
     applied on the left (in the scan frame). Returns the refined ``obj_from_cam`` and its fit.
     """
+    if cfg.icp_solver == "open3d":
+        from showme.geometry.registration import icp_point_to_plane as open3d_icp
+
+        levels = max(1, min(cfg.icp_levels, cfg.iterations))
+        T = open3d_icp(X_cam, model.open3d_cloud(), obj_from_cam,
+                       np.geomspace(cfg.start_radius_m, cfg.final_radius_m, levels), cfg.tukey_c_m or None,
+                       iterations=max(1, cfg.iterations // levels)).transform
+        return T, fit_stats(model, X_cam, T, cfg.final_radius_m)
     T = np.asarray(obj_from_cam, dtype=np.float64).copy()
     radii = np.geomspace(cfg.start_radius_m, cfg.final_radius_m, cfg.iterations)
     for radius in radii:
@@ -104,24 +122,23 @@ def global_register(model: ScanModel, X_cam: np.ndarray, cfg: TrackConfig,
     ICP on a subsample with a wide radius. The best few are refined by the full ICP; the one with the
     most inliers wins. ``model_feats`` caches the scan's (points, features).
     """
-    from showme.annotate.fpfh import fpfh_features, ransac_feature_registration
+    from showme.geometry.registration import fpfh_features, ransac_registration
 
     target = cfg.good_inlier_fraction if target is None else target
     v = cfg.global_voxel_m
     if model_feats is None:
-        model_feats = scan_features(model, v)
+        model_feats = scan_features(model, v, cfg.fpfh_max_nn)
     mp, mf = model_feats
     src = voxel_downsample(X_cam, v)
     src_n = estimate_normals(src, k=16, towards=np.zeros(3))
-    sf = fpfh_features(src, src_n, 5 * v)
+    sf = fpfh_features(src, src_n, 5 * v, cfg.fpfh_max_nn)
     best, best_stats = np.eye(4), FitStats(0.0, float("inf"), len(X_cam))
     for attempt in range(cfg.global_attempts):
-        cands = ransac_feature_registration(src, sf, mp, mf, inlier_dist=1.5 * v,
-                                            iterations=cfg.ransac_iterations, seed=cfg.seed + attempt)
-        for T0, _ in cands:
-            T, st = icp_point_to_plane(model, X_cam, T0, cfg)
-            if st.inliers > best_stats.inliers:
-                best, best_stats = T, st
+        T0 = ransac_registration(src, sf, mp, mf, inlier_dist=1.5 * v, iterations=cfg.ransac_iterations,
+                                 seed=cfg.seed + attempt).transform
+        T, st = icp_point_to_plane(model, X_cam, T0, cfg)
+        if st.inliers > best_stats.inliers:
+            best, best_stats = T, st
         if best_stats.inliers >= target:
             return best, best_stats
     if cfg.multistart <= 0:
@@ -146,13 +163,14 @@ def global_register(model: ScanModel, X_cam: np.ndarray, cfg: TrackConfig,
     return best, best_stats
 
 
-def scan_features(model: ScanModel, voxel: float) -> tuple[np.ndarray, np.ndarray]:
-    """The scan down-sampled to ``voxel`` with its FPFH descriptors (normals from the nearest samples)."""
-    from showme.annotate.fpfh import fpfh_features
+def scan_features(model: ScanModel, voxel: float, max_nn: int = 400) -> tuple[np.ndarray, np.ndarray]:
+    """The scan down-sampled to ``voxel`` with its FPFH descriptors over 5 voxels (at most ``max_nn``
+    neighbours; normals from the nearest samples)."""
+    from showme.geometry.registration import fpfh_features
 
     pts = voxel_downsample(model.points, voxel)
     _, j = model.tree.query(pts, workers=-1)
-    return pts, fpfh_features(pts, model.normals[j], 5 * voxel)
+    return pts, fpfh_features(pts, model.normals[j], 5 * voxel, max_nn)
 
 
 @dataclass
@@ -197,7 +215,7 @@ def track_sequence(model: ScanModel, clouds, frames: list[str], cfg: TrackConfig
         if st.inliers < cfg.min_inlier_fraction and since_global >= cfg.global_retry_frames:
             since_global = 0
             if feats is None:
-                feats = scan_features(model, cfg.global_voxel_m)
+                feats = scan_features(model, cfg.global_voxel_m, cfg.fpfh_max_nn)
             Tg, sg = global_register(model, X, cfg, feats)
             if sg.inliers > st.inliers:
                 T, st, how = Tg, sg, "global registration"

@@ -21,7 +21,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from showme.errors import ShowmeError
-from showme.hashing import settings_digest
+from showme.reuse import settings_digest
 
 DEFAULT_POSES = ("gt", "sfm", "hand-fixed", "hybrid")
 DEFAULT_RECON = ("vh", "fdr", "sdf")
@@ -113,7 +113,7 @@ class Cell:
 
 
 def settings_hash(obj) -> str:
-    """The full settings digest of a cell (:func:`showme.hashing.settings_digest`)."""
+    """The full settings digest of a cell (:func:`showme.reuse.settings_digest`)."""
     return settings_digest(obj)
 
 

@@ -1,5 +1,6 @@
-"""Point-cloud registration for scoring: trimmed ICP (optionally with scale)
-and a coarse global registration (PCA axes, 24 orientations) to start it."""
+"""Point-cloud registration for scoring: trimmed ICP (optionally with scale; Open3D's ICP within a
+correspondence distance set by the trim) and a coarse global registration (PCA axes, 24
+orientations, scale from the RMS radii: the prediction's units need not be the GT's) to start it."""
 
 from __future__ import annotations
 
@@ -8,7 +9,6 @@ import itertools
 import numpy as np
 from scipy.spatial import cKDTree
 
-from showme.geometry.procrustes import umeyama
 from showme.geometry.transforms import make_sim3, transform_points
 
 
@@ -19,33 +19,29 @@ def icp(
     with_scale: bool = False,
     iterations: int = 60,
     trim: float = 0.9,
-    tol: float = 1e-8,
     dst_tree: cKDTree | None = None,
+    rounds: int = 6,
 ) -> tuple[np.ndarray, float]:
-    """Point-to-point ICP of ``src`` (``Nx3``) onto ``dst`` (``Mx3``).
+    """Trimmed point-to-point ICP of ``src`` (``Nx3``) onto ``dst`` (``Mx3``).
 
-    Each iteration pairs every transformed source point with its nearest
-    destination point, keeps the ``trim`` fraction of closest pairs (robust to
-    partial overlap) and solves Umeyama (with scale when ``with_scale``).
-    Returns the Sim(3) ``4x4`` mapping src into dst and the RMS distance of the
-    kept pairs (same units as the points).
+    In each of ``rounds`` rounds the correspondence distance is the ``trim`` quantile of the source
+    points' nearest-destination distances (robust to partial overlap whatever the units), and
+    Open3D's point-to-point ICP (Umeyama, with scale when ``with_scale``) runs
+    ``iterations / rounds`` iterations within it. Returns the Sim(3) ``4x4`` mapping src into dst
+    and the RMS distance of the ``trim`` closest pairs (same units as the points).
     """
+    from showme.geometry.registration import icp_point_to_point, point_cloud
+
     M = np.eye(4) if init is None else np.asarray(init, dtype=np.float64).copy()
     tree = dst_tree if dst_tree is not None else cKDTree(dst)
-    prev = np.inf
-    rms = np.inf
-    for _ in range(iterations):
-        moved = transform_points(M, src)
-        d, j = tree.query(moved, workers=-1)
-        keep = d <= np.quantile(d, trim) if trim < 1 else np.ones(len(d), bool)
-        if keep.sum() < 3:
+    target = point_cloud(dst)
+    rounds = max(1, min(rounds, iterations))
+    for _ in range(rounds):
+        d, _ = tree.query(transform_points(M, src), workers=-1)
+        radius = float(np.quantile(d, trim)) if trim < 1 else float(d.max())
+        if radius <= 0:
             break
-        s, R, t = umeyama(moved[keep], dst[j[keep]], with_scale=with_scale)
-        M = make_sim3(s, R, t) @ M
-        rms = float(np.sqrt(np.mean(d[keep] ** 2)))
-        if abs(prev - rms) <= tol * max(rms, 1e-12):
-            break
-        prev = rms
+        M = icp_point_to_point(src, target, M, max(radius, 1e-12), with_scale, max(1, iterations // rounds)).transform
     d, _ = tree.query(transform_points(M, src), workers=-1)
     kept = np.sort(d)[: max(3, int(trim * len(d)))]
     return M, float(np.sqrt(np.mean(kept**2)))
@@ -90,7 +86,7 @@ def global_registration(
     for P in _proper_axis_rotations():
         R = Vd.T @ P @ Vs
         init = make_sim3(scale, R, md - scale * R @ ms)
-        M, rms = icp(S, D, init, with_scale=with_scale, iterations=15, dst_tree=tree)
+        M, rms = icp(S, D, init, with_scale=with_scale, iterations=15, dst_tree=tree, rounds=3)
         if rms < best_rms:
             best, best_rms = M, rms
     return best

@@ -1,5 +1,6 @@
 """Geometry core: rigid and similarity transforms, rotations, Procrustes,
-trajectory alignment, pinhole cameras, PnP, surface sampling and ray casting.
+trajectory alignment, pinhole cameras, PnP, surface sampling, ray casting,
+point clouds and their registration (Open3D).
 
 Conventions: metres and radians; a pose ``cam_from_obj`` is a 4x4 matrix that
 maps object (scan) coordinates to camera coordinates; arrays are float64

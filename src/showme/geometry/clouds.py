@@ -56,6 +56,15 @@ class ScanModel:
         pts, nrm = sample_triangles(np.asarray(mesh.vertices), np.asarray(mesh.faces), count, seed=seed)
         return cls(pts, nrm, cKDTree(pts))
 
+    def open3d_cloud(self):
+        """The scan as an Open3D point cloud with its normals (built once, for
+        :mod:`showme.geometry.registration`)."""
+        if getattr(self, "_o3d_cloud", None) is None:
+            from showme.geometry.registration import point_cloud
+
+            object.__setattr__(self, "_o3d_cloud", point_cloud(self.points, self.normals))
+        return self._o3d_cloud
+
     @property
     def extent(self) -> float:
         return float(np.linalg.norm(self.points.max(0) - self.points.min(0)))

@@ -56,7 +56,11 @@ from showme.log import logger, progress
 @dataclass
 class OdometryConfig:
     """Settings (metres, degrees). ``min_points``: a frame with fewer down-sampled points is skipped;
-    ``accept_inliers``: a registration below this inlier fraction is not kept."""
+    ``accept_inliers``: a registration below this inlier fraction is not kept. ``solver``: ``own``
+    (the Gauss-Newton of the module docstring, pairs with front-facing keyframe normals only, one step
+    per radius) or ``open3d`` (Open3D's point-to-plane ICP with its Tukey loss over ``icp_levels``
+    radii, without the front-facing check; geometric residuals only, so not with ``photometric``):
+    faster, a little less precise on the round objects (docs/benchmarks.md)."""
 
     voxel_m: float = 0.003
     erode_px: int = 2
@@ -80,6 +84,8 @@ class OdometryConfig:
     loop_inliers: float = 0.85
     loop_max_correction_deg: float = 8.0
     loop_start_radius_m: float = 0.03
+    solver: str = "own"
+    icp_levels: int = 5
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -155,8 +161,16 @@ def rgbd_align(key: RGBDFrame, frame: RGBDFrame, key_from_frame: np.ndarray, cfg
     """The ``cam_key_from_cam_frame`` (4x4) that fits ``frame``'s points onto ``key`` (geometric and
     photometric residuals, module docstring), from ``key_from_frame``; and the inlier fraction
     (points within ``final_radius_m`` of the keyframe cloud, front-facing)."""
-    T = np.asarray(key_from_frame, float).copy()
     X, c = frame.points, frame.grey
+    if cfg.solver == "open3d" and not cfg.photometric:
+        from showme.geometry.registration import icp_point_to_plane
+
+        levels = max(1, min(cfg.icp_levels, cfg.iterations))
+        T = icp_point_to_plane(X, key.model.open3d_cloud(), key_from_frame,
+                               np.geomspace(cfg.start_radius_m, cfg.final_radius_m, levels), cfg.tukey_m,
+                               iterations=max(1, cfg.iterations // levels)).transform
+        return T, fit_stats(key.model, X, T, cfg.final_radius_m).inliers
+    T = np.asarray(key_from_frame, float).copy()
     K = key.K
     h, w = key.image.shape
     for radius in np.geomspace(cfg.start_radius_m, cfg.final_radius_m, cfg.iterations):

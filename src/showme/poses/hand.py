@@ -33,12 +33,11 @@ from showme.data.sequence import Sequence
 from showme.geometry.pnp import solve_pnp
 from showme.geometry.procrustes import umeyama
 from showme.geometry.transforms import make_transform, transform_points
-from showme.hashing import settings_digest
 from showme.log import logger, progress
-from showme.outputs import write_text
 from showme.poses.base import PoseMethod, register
 from showme.poses.detector import HandDetector, mask_roi
 from showme.masks import MaskSettings, MaskSource
+from showme.reuse import cache_path, cached
 from showme.poses.smoothing import smooth_poses
 from showme.settings import setting
 
@@ -72,27 +71,32 @@ class SmoothSettings(DetectionSettings):
 
 def detect_sequence(seq: Sequence, conf: DetectionSettings, work_dir: Path | None = None) -> dict[str, dict | None]:
     """Per frame: ``{"px": 21x2, "world": 21x3, "score": float}`` or ``None``; cached in ``work_dir``."""
-    key = conf.detection()
-    digest = settings_digest({"seq": seq.seq_id, "frames": seq.frame_ids, **key}, 12)
-    cache = None if work_dir is None else Path(work_dir) / f"detections_{digest}.json"
-    if cache is not None and cache.is_file():
-        data = json.loads(cache.read_text())
+    key = {"seq": seq.seq_id, "frames": seq.frame_ids, **conf.detection()}
+    path = None if work_dir is None else cache_path(work_dir, "detections", key, ".json")
+
+    def compute() -> dict[str, dict | None]:
+        masks = MaskSource(seq, conf.masks, conf.sleeve_rgb)
+        out: dict[str, dict | None] = {}
+        hand = None if conf.hand == "auto" else conf.hand
+        with HandDetector(video=conf.video, hand=hand) as det:
+            for fid in progress(seq.frame_ids, f"detecting hand keypoints in {seq.seq_id}"):
+                m = masks(fid)
+                roi = mask_roi(m) if m is not None else None
+                d = det.detect(seq.rgb(fid), roi=roi, crop_size=conf.crop_size)
+                out[fid] = None if d is None else {"px": d.keypoints_px, "world": d.keypoints_world, "score": d.score}
+        return out
+
+    def load(p: Path) -> dict[str, dict | None]:
+        data = json.loads(p.read_text())
         return {f: (None if d is None else {"px": np.asarray(d["px"]), "world": np.asarray(d["world"]),
                                              "score": d["score"]}) for f, d in data.items()}
-    masks = MaskSource(seq, conf.masks, conf.sleeve_rgb)
-    out: dict[str, dict | None] = {}
-    hand = None if conf.hand == "auto" else conf.hand
-    with HandDetector(video=conf.video, hand=hand) as det:
-        for fid in progress(seq.frame_ids, f"detecting hand keypoints in {seq.seq_id}"):
-            m = masks(fid)
-            roi = mask_roi(m) if m is not None else None
-            d = det.detect(seq.rgb(fid), roi=roi, crop_size=conf.crop_size)
-            out[fid] = None if d is None else {"px": d.keypoints_px, "world": d.keypoints_world, "score": d.score}
-    if cache is not None:
-        write_text(cache, json.dumps({f: (None if d is None else {"px": d["px"].tolist(), "world": d["world"].tolist(),
-                                                                   "score": d["score"]}) for f, d in out.items()}))
-    return out
 
+    def save(dets: dict, p: Path) -> None:
+        p.write_text(json.dumps({f: (None if d is None else {"px": np.asarray(d["px"]).tolist(),
+                                                              "world": np.asarray(d["world"]).tolist(),
+                                                              "score": d["score"]}) for f, d in dets.items()}))
+
+    return cached(path, compute, load, save, "hand detections")
 
 def median_filter_keypoints(dets: dict[str, dict | None], frames: list[str], window: int = 5) -> dict:
     """Sliding-window (``window`` frames, centred) median of the 2-D and 3-D keypoints; frames without

@@ -63,10 +63,9 @@ from showme.data.summary import features_label
 from showme.geometry.rotations import geodesic_distance, matrix_to_rotvec, rotvec_to_matrix
 from showme.geometry.trajectory import apply_alignment_to_poses
 from showme.geometry.transforms import camera_center, make_sim3, make_transform
-from showme.hashing import settings_digest
+from showme.reuse import cache_path, cached
 from showme.log import logger
 from showme.errors import ShowmeError
-from showme.outputs import atomic_output
 from showme.poses.base import PoseMethod, register
 from showme.poses.depth_odometry import OdometryConfig, depth_odometry, load_odometry, save_odometry
 from showme.masks import MaskSettings, MaskSource
@@ -315,18 +314,9 @@ class Hybrid(PoseMethod):
         cfg = OdometryConfig(**c.odometry)
         key = {"seq": seq.seq_id, "frames": seq.frame_ids, "masks": c.masks, "sleeve": c.sleeve_rgb,
                "odometry": cfg.to_dict()}
-        digest = settings_digest(key, 12)
-        cache = None if work_dir is None else Path(work_dir) / f"odometry_{digest}.npz"
-        if cache is not None and cache.is_file():
-            try:
-                return load_odometry(cache)
-            except (OSError, ValueError, KeyError) as e:
-                logger.warning("%s: unreadable odometry cache %s (%s); computing it again", seq.seq_id, cache, e)
-        odo = depth_odometry(seq, MaskSource(seq, c.masks, c.sleeve_rgb), cfg)
-        if cache is not None:
-            with atomic_output(cache) as tmp:
-                save_odometry(tmp, odo)
-        return odo
+        path = None if work_dir is None else cache_path(work_dir, "odometry", key, ".npz")
+        return cached(path, lambda: depth_odometry(seq, MaskSource(seq, c.masks, c.sleeve_rgb), cfg), load_odometry,
+                      lambda odo, tmp: save_odometry(tmp, odo), f"{seq.seq_id} odometry cache")
 
     def _place_models(self, models, reference, centres, depth_scales, backbone_free: bool):
         """Each SfM model's similarity into the ``reference`` track's frame (see the module docstring)."""

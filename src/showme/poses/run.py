@@ -18,6 +18,7 @@ from showme.errors import ShowmeError
 from showme.log import logger
 from showme.outputs import check_writable
 from showme.poses.base import get_method
+from showme.reuse import same_settings
 
 
 def default_output(seq: Sequence, method: str) -> Path:
@@ -40,7 +41,7 @@ def estimate_poses(sequence: str | Path | Sequence, method: str, out: str | Path
         try:
             old = read_poses(out, expected_sequence=seq.seq_id)
             has_joints = joints.is_file() or not hasattr(m, "joints_file")
-            if old.method == m.name and _same(old.settings, settings) and has_joints:
+            if old.method == m.name and same_settings(old.settings, settings) and has_joints:
                 logger.info("%s: reusing %s (same settings)", seq.seq_id, out)
                 return old, out
         except ShowmeError:
@@ -56,8 +57,3 @@ def estimate_poses(sequence: str | Path | Sequence, method: str, out: str | Path
         write_joints(joints, m.joints_file(seq, out.parent))
     return pf, out
 
-
-def _same(a: dict, b: dict) -> bool:
-    import json
-
-    return json.dumps(a, sort_keys=True, default=str) == json.dumps(b, sort_keys=True, default=str)

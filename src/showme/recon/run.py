@@ -21,6 +21,7 @@ from showme.log import logger
 from showme.outputs import atomic_output, check_writable, file_record, matches_record, write_json
 from showme.recon.base import ReconResult, get_method
 from showme.recon.views import load_views
+from showme.reuse import same_settings
 
 
 def default_output(seq: Sequence, method: str, poses_method: str) -> Path:
@@ -68,7 +69,7 @@ def reconstruct(sequence: str | Path | Sequence, poses: str | Path | PosesFile, 
     if out.is_file() and sp.is_file() and not force:
         try:
             old = json.loads(sp.read_text())
-            if _same(old.get("settings"), settings) and matches_record(out, old.get("mesh_file")) and \
+            if same_settings(old.get("settings"), settings) and matches_record(out, old.get("mesh_file")) and \
                     (old.get("refined_poses") is None or Path(old["refined_poses"]).is_file()):
                 logger.info("%s: reusing %s (same settings)", seq.seq_id, out)
                 return None, out
@@ -102,6 +103,3 @@ def reconstruct(sequence: str | Path | Sequence, poses: str | Path | PosesFile, 
     logger.info("%s: %s mesh with %d faces -> %s (%.1f s)", seq.seq_id, m.name, len(result.mesh.faces), out, seconds)
     return result, out
 
-
-def _same(a, b) -> bool:
-    return json.dumps(a, sort_keys=True, default=str) == json.dumps(b, sort_keys=True, default=str)

@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from showme.errors import ShowmeError
-from showme.hashing import settings_digest
+from showme.reuse import settings_digest
 
 DEFAULT_HFOV_DEG = 70.0
 # SfM's free focal length replaces the default only within this factor of it

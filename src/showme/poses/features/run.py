@@ -13,10 +13,9 @@ from pathlib import Path
 
 import numpy as np
 
-from showme.hashing import settings_digest
 from showme.log import logger, progress
-from showme.outputs import atomic_output
 from showme.poses.features.base import Extractor, Features, Matcher, inside_mask
+from showme.reuse import cache_path, cached
 
 
 def _read_rgb(path: Path) -> np.ndarray:
@@ -88,25 +87,20 @@ def extract_features(extractor: Extractor, img_dir: Path, mask_dir: Path | None,
                      key: dict, max_num: int) -> list[Features]:
     """The features of each image ``img_dir/<name>`` inside its mask ``mask_dir/<name>.png`` (when there
     is one), cached under ``cache``."""
-    folder = Path(cache) / f"{extractor.name}-{settings_digest([extractor.settings_dict(), key, max_num, MIN_CROP_PX], 12)}"
+    folder = cache_path(cache, extractor.name, [extractor.settings_dict(), key, max_num, MIN_CROP_PX], "", sep="-")
     folder.mkdir(parents=True, exist_ok=True)
     out, computed = [], 0
     for name in progress(names, f"{extractor.name} features"):
         img, mask_path = Path(img_dir) / name, (Path(mask_dir) / f"{name}.png" if mask_dir is not None else None)
-        stamp = settings_digest([_stamp(img), _stamp(mask_path) if mask_path else None], 12)
-        path = folder / f"{Path(name).stem}-{stamp}.npz"
-        f = None
-        if path.is_file():
-            try:
-                f = Features.load(path)
-            except (OSError, ValueError, KeyError):
-                f = None
-        if f is None:
-            f = extract_in_mask(extractor, _read_rgb(img), _read_mask(mask_path) if mask_path else None, max_num)
-            with atomic_output(path) as tmp:
-                f.save(tmp)
+        path = cache_path(folder, Path(name).stem, [_stamp(img), _stamp(mask_path) if mask_path else None], ".npz",
+                          sep="-")
+
+        def compute(img=img, mask_path=mask_path) -> Features:
+            nonlocal computed
             computed += 1
-        out.append(f)
+            return extract_in_mask(extractor, _read_rgb(img), _read_mask(mask_path) if mask_path else None, max_num)
+
+        out.append(cached(path, compute, Features.load, lambda f, tmp: f.save(tmp), f"{extractor.name} features"))
     logger.info("%s features: %d frames extracted, %d from the cache", extractor.name, computed, len(names) - computed)
     return out
 
@@ -119,18 +113,19 @@ def match_features(matcher: Matcher, features: list[Features], names: list[str],
 
         raise ShowmeError(f"the matcher '{matcher.name}' is trained for {', '.join(matcher.accepts)} features, "
                           f"not {extractor.name}", None, "pick a backend that pairs them (showme poses --help)")
-    digest = settings_digest([matcher.name, matcher.settings_dict(), [(names[k], names[l]) for k, l in pairs],
-                              [len(f) for f in features], [float(f.scores.sum()) for f in features]], 12)
-    path = Path(cache) / f"matches-{extractor.name}-{matcher.name}-{digest}.npz"
-    if path.is_file():
-        try:
-            with np.load(path) as z:
-                return {(k, l): z[f"{k}_{l}"] for k, l in pairs}
-        except (OSError, ValueError, KeyError):
-            pass
-    matches = {}
-    for k, l in progress(pairs, f"{matcher.name} matching, {len(pairs)} pairs"):
-        matches[(k, l)] = matcher.match(features[k], features[l])
-    with atomic_output(path) as tmp:
+    key = [matcher.name, matcher.settings_dict(), [(names[k], names[l]) for k, l in pairs],
+           [len(f) for f in features], [float(f.scores.sum()) for f in features]]
+    path = cache_path(cache, f"matches-{extractor.name}-{matcher.name}", key, ".npz", sep="-")
+
+    def compute() -> dict[tuple[int, int], np.ndarray]:
+        return {(k, l): matcher.match(features[k], features[l])
+                for k, l in progress(pairs, f"{matcher.name} matching, {len(pairs)} pairs")}
+
+    def load(p: Path) -> dict[tuple[int, int], np.ndarray]:
+        with np.load(p) as z:
+            return {(k, l): z[f"{k}_{l}"] for k, l in pairs}
+
+    def save(matches: dict, tmp: Path) -> None:
         np.savez(tmp, **{f"{k}_{l}": m for (k, l), m in matches.items()})
-    return matches
+
+    return cached(path, compute, load, save, f"{matcher.name} matches")
