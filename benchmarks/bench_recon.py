@@ -14,14 +14,19 @@ runs without its pose refinement (`sdf-fixed`), since exact poses need none; `--
 scenes of ../shared/data/robovision are reconstructed from their calibration (masks splatted
 from the reference cloud) and scored against the reference at 1 and 2 mm.
 
+With --profile every mesh is computed again with the loop's parts timed (``showme.recon.profile``:
+set-up, rays, the window march, field and colour, loss, regularisers, backward, optimiser, mesh
+extraction), and the mean seconds of each part per method are printed after the tables.
+
 Run: .venv/bin/python benchmarks/bench_recon.py [DATA] [--out OUT] [--methods vh,fdr,sdf]
-         [--poses gt,hybrid] [--sequences all|ID,ID,...] [--robovision [DIR]] [--no-synth]
+         [--poses gt,hybrid] [--sequences all|ID,ID,...] [--robovision [DIR]] [--no-synth] [--profile]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import tempfile
 import time
 from collections import defaultdict
@@ -32,15 +37,23 @@ import numpy as np
 SHARED = Path(__file__).resolve().parents[2] / "shared"
 
 
+#: (method, poses source, sequence, {part: seconds}) of every mesh made with --profile
+PROFILES: list[tuple[str, str, str, dict]] = []
+
+
 def run_one(seq, poses, source, name, out_dir, masks):
     from showme.errors import ShowmeError
+    from showme.recon.profile import profiling_enabled
     from showme.recon.run import reconstruct, settings_path
 
     out = out_dir / source / name / f"{seq.seq_id}.ply"
     try:
         t0 = time.time()
-        reconstruct(seq, poses, name, out=out, masks=masks)  # a method, or a preset of one (`showme methods`)
+        # a method, or a preset of one (`showme methods`); --profile computes every mesh again
+        reconstruct(seq, poses, name, out=out, masks=masks, force=profiling_enabled())
         rec = json.loads(settings_path(out).read_text())
+        if rec.get("info", {}).get("profile_s"):
+            PROFILES.append((name, source, seq.seq_id, rec["info"]["profile_s"]))
         return out, rec, None, time.time() - t0
     except ShowmeError as e:
         print(f"  {seq.seq_id} {source} {name}: failed: {e.one_line()}", flush=True)
@@ -184,6 +197,27 @@ def robovision(src: Path, methods: list[str], out_dir: Path) -> dict:
     return out
 
 
+def print_profile() -> list:
+    """The --profile table: per method and pose source, the mean seconds per sequence of each part of
+    the loop and its share of their sum."""
+    from showme.recon.profile import PARTS
+
+    groups = defaultdict(list)
+    for name, source, _, table in PROFILES:
+        groups[(name, source)].append(table)
+    print("\nProfile (mean seconds per sequence, share of the timed total)")
+    out = []
+    for (name, source), tables in groups.items():
+        parts = [p for p in PARTS if any(p in t for t in tables)]
+        mean = {p: float(np.mean([t.get(p, 0.0) for t in tables])) for p in parts}
+        total = sum(mean.values())
+        print(f"  {name} from {source} ({len(tables)} sequences, {total:.1f} s timed):")
+        for p in parts:
+            print(f"    {p:<22s} {mean[p]:8.2f} s  {100 * mean[p] / max(total, 1e-9):5.1f}%")
+        out.append({"method": name, "poses": source, "sequences": len(tables), "mean_s": mean})
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("data", nargs="?", default="bench_data/synth_bench")
@@ -195,10 +229,16 @@ def main() -> None:
     ap.add_argument("--sequences", default="all")
     ap.add_argument("--robovision", nargs="?", const=str(SHARED / "data" / "robovision"), default=None)
     ap.add_argument("--no-synth", action="store_true")
+    ap.add_argument("--profile", action="store_true",
+                    help="time each part of the optimised methods' loop (every mesh computed again) and print the table")
     args = ap.parse_args()
+    if args.profile:
+        os.environ["SHOWME_PROFILE"] = "1"
     report = {}
     if not args.no_synth:
         report["synthetic"] = synthetic(args)
+    if PROFILES:
+        report["profile"] = print_profile()
     if args.robovision:
         report["robovision"] = robovision(Path(args.robovision), args.methods.split(","), Path(args.out))
     Path(args.out).mkdir(parents=True, exist_ok=True)

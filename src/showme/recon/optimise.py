@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import time
+from contextlib import nullcontext
 from dataclasses import dataclass
 from typing import ClassVar, Literal
 
@@ -20,6 +21,7 @@ from showme.recon.grid import FieldGrid, Lattice, eikonal_smoothness, sh_colour
 from showme.recon.hull_alpha import select_alpha
 from showme.recon.mesh_extract import field_to_mesh
 from showme.recon.pose_refine import PoseCorrections
+from showme.recon.profile import Profile
 from showme.recon.rays import RaySampler, box_intersection, pixel_rays
 from showme.recon.shading import sh_shading, unshaded_coeffs
 from showme.recon.silhouettes import SilhouetteStack
@@ -263,6 +265,9 @@ class GridSurfaceMethod(ReconMethod):
         return t_mid, float(self.stage.window_voxels) * self.grid.lat.voxel
 
     # ------------------------------------------------------------------ loop
+    #: render_loss times its own parts (window, field and colour, loss) in ``self.profile``
+    times_its_render = False
+
     def render_loss(self, b: Batch, progress: float) -> dict:  # pragma: no cover - abstract
         raise NotImplementedError
 
@@ -272,7 +277,10 @@ class GridSurfaceMethod(ReconMethod):
         t0 = time.time()
         stages = self.stage_plan()
         self.stage = self.conf.replace(stages[0][3])
-        self.setup(views)
+        self.profile = Profile()
+        with self.profile.section("setup (views, hull)"):
+            self.setup(views)
+        self.profile.cuda = getattr(self.device, "type", "") == "cuda"
         total = sum(int(s[1]) for s in stages)
         done, interrupted, history = 0, False, []
         gen = torch.Generator(device=self.device).manual_seed(self.conf.seed)
@@ -308,22 +316,28 @@ class GridSurfaceMethod(ReconMethod):
                         c = decay + (1 - decay) * 0.5 * (1 + math.cos(math.pi * it / max(int(iters) - 1, 1)))
                         opt.param_groups[0]["lr"] = self.stage.lr_sdf * vox * c
                         opt.param_groups[1]["lr"] = self.stage.lr_colour * c
-                    b = self.batch(progress)
-                    losses = self.render_loss(b, progress)
-                    eik, lap = eikonal_smoothness(self.grid, int(self.stage.rays), gen, self.regulariser_points(b))
-                    loss = (sum(losses.values()) + self.stage.w_eikonal * eik + self.stage.w_smooth * lap
-                            + self.stage.w_pose_prior * self.poses.prior(b.view))
-                    for o in (opt, opt_dense, opt_pose):
-                        if o is not None:
-                            o.zero_grad(set_to_none=True)
-                    for p in self.poses.parameters():  # frozen stages: no gradient piles up
-                        p.grad = None
-                    loss.backward()
-                    for o in (opt, opt_dense, opt_pose):
-                        if o is not None:
-                            o.step()
-                    if opt_pose is not None:
-                        self.poses.remove_gauge()
+                    prof = self.profile
+                    with prof.section("rays"):
+                        b = self.batch(progress)
+                    with prof.section("field and colour") if not self.times_its_render else nullcontext():
+                        losses = self.render_loss(b, progress)
+                    with prof.section("regularisers"):
+                        eik, lap = eikonal_smoothness(self.grid, int(self.stage.rays), gen, self.regulariser_points(b))
+                        loss = (sum(losses.values()) + self.stage.w_eikonal * eik + self.stage.w_smooth * lap
+                                + self.stage.w_pose_prior * self.poses.prior(b.view))
+                    with prof.section("backward"):
+                        for o in (opt, opt_dense, opt_pose):
+                            if o is not None:
+                                o.zero_grad(set_to_none=True)
+                        for p in self.poses.parameters():  # frozen stages: no gradient piles up
+                            p.grad = None
+                        loss.backward()
+                    with prof.section("optimiser"):
+                        for o in (opt, opt_dense, opt_pose):
+                            if o is not None:
+                                o.step()
+                        if opt_pose is not None:
+                            self.poses.remove_gauge()
                     done += 1
                     if it % int(self.stage.log_every) == 0 or it == iters - 1:
                         row = {k: round(float(v.detach()), 5) for k, v in losses.items()}
@@ -335,11 +349,14 @@ class GridSurfaceMethod(ReconMethod):
             interrupted = True
             logger.warning("%s: %s interrupted after %d/%d iterations; extracting the surface so far",
                            views.sequence, self.name, done, total)
-        mesh = field_to_mesh(-self.grid.sdf_volume(), np.asarray(self.grid.lat.lo), self.grid.lat.voxel)
+        with self.profile.section("mesh extraction"):
+            mesh = field_to_mesh(-self.grid.sdf_volume(), np.asarray(self.grid.lat.lo), self.grid.lat.voxel)
         refined = None
         info = {"iterations": done, "box": [self.lo.tolist(), self.hi.tolist()], "history": history,
                 "alpha_init_views": self.alpha0, "alpha_iou": self.alpha_scores,
                 "seconds_optimising": round(time.time() - t0, 2)}
+        if self.profile.enabled:
+            info["profile_s"] = self.profile.table()
         if self.poses.enabled:
             P = self.poses.refined()
             refined = {v.fid: P[i] for i, v in enumerate(views.views)}

@@ -79,6 +79,7 @@ class SdfSettings(GridSurfaceSettings):
 class NeuSGrid(GridSurfaceMethod):
     name = "sdf"
     summary = "NeuS-style volume rendering of a grid SDF that also refines the camera poses"
+    times_its_render = True
     Settings = SdfSettings
     presets = {
         "fixed": {"refine_poses": False},  # no pose refinement (exact poses need none)
@@ -151,18 +152,21 @@ class NeuSGrid(GridSurfaceMethod):
         o, d = b.o, b.d
         n_f = int(self.stage.fine_samples)
         M = len(o)
-        with torch.no_grad():
+        prof = self.profile
+        with torch.no_grad(), prof.section("window (marching)"):
             t_mid, half = self.render_window(b)  # around the first crossing, else the closest approach
             jitter = (torch.rand(M, 1, device=o.device) - 0.5) * (2 * half / n_f)
             te = t_mid[:, None] + torch.linspace(-half, half, n_f + 1, device=o.device)[None] + jitter
-        w, xm = self._weights(o, d, te)
-        dirs = d[:, None].expand(-1, n_f, -1).reshape(-1, 3)
-        rots = b.R[:, None].expand(-1, n_f, -1, -1).reshape(-1, 3, 3)
-        col = self.colour_at(xm.reshape(-1, 3), dirs, rots).reshape(M, n_f, 3)
-        opacity = w.sum(1).clamp(1e-4, 1 - 1e-4)
-        rgb = (w[..., None] * col).sum(1)
-        mask = b.mask
-        fg = mask > 0
-        l_rgb = (rgb[fg] - b.rgb[fg]).abs().mean() if fg.any() else rgb.sum() * 0
-        l_mask = F.binary_cross_entropy(opacity, mask)
+        with prof.section("field and colour"):
+            w, xm = self._weights(o, d, te)
+            dirs = d[:, None].expand(-1, n_f, -1).reshape(-1, 3)
+            rots = b.R[:, None].expand(-1, n_f, -1, -1).reshape(-1, 3, 3)
+            col = self.colour_at(xm.reshape(-1, 3), dirs, rots).reshape(M, n_f, 3)
+        with prof.section("loss"):
+            opacity = w.sum(1).clamp(1e-4, 1 - 1e-4)
+            rgb = (w[..., None] * col).sum(1)
+            mask = b.mask
+            fg = mask > 0
+            l_rgb = (rgb[fg] - b.rgb[fg]).abs().mean() if fg.any() else rgb.sum() * 0
+            l_mask = F.binary_cross_entropy(opacity, mask)
         return {"rgb": l_rgb, "mask": self.stage.w_mask * l_mask}
