@@ -41,7 +41,7 @@ def icp(
         radius = float(np.quantile(d, trim)) if trim < 1 else float(d.max())
         if radius <= 0:
             break
-        M = icp_point_to_point(src, target, M, max(radius, 1e-12), with_scale, max(1, iterations // rounds)).transform
+        M = icp_point_to_point(src, target, M, radius, with_scale, max(1, iterations // rounds)).transform
     d, _ = tree.query(transform_points(M, src), workers=-1)
     kept = np.sort(d)[: max(3, int(trim * len(d)))]
     return M, float(np.sqrt(np.mean(kept**2)))
