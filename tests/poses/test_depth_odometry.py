@@ -82,3 +82,15 @@ def test_odometry_file_round_trip(odometry, tmp_path):
             assert back.links[f][0] == link[0] and np.allclose(back.links[f][1], link[1])
             assert np.allclose(back.track[f], res.track[f])
     assert len(back.loops) == 1 and np.allclose(back.loops[0][2], np.eye(4))
+
+
+def test_odometry_and_tracker_solvers_are_checked_on_construction():
+    from showme.annotate.track import TrackConfig
+
+    with pytest.raises(ValueError, match="solver must be own or open3d, not 'Open3D'"):
+        OdometryConfig(solver="Open3D")
+    with pytest.raises(ValueError, match="solver open3d has no photometric term"):
+        OdometryConfig(solver="open3d", photometric=True)
+    with pytest.raises(ValueError, match="icp_solver must be own or open3d, not 'o3d'"):
+        TrackConfig(icp_solver="o3d")
+    assert OdometryConfig(solver="open3d").solver == "open3d" and TrackConfig().icp_solver == "own"

@@ -109,7 +109,8 @@ def test_hybrid_depth_on_without_depth_is_a_clear_error(hand_seq, tmp_path):
         estimate_poses(seq_dir, "hybrid", tmp_path / "p.json", {"depth": "on"})
     with pytest.raises(ShowmeError, match="hybrid: setting 'depth' must be one of auto, on, off, not 'maybe'"):
         estimate_poses(seq_dir, "hybrid", tmp_path / "p.json", {"depth": "maybe"})
-    with pytest.raises(ShowmeError, match="setting 'odometry' must be a dict whose solver is own or open3d"):
+    with pytest.raises(ShowmeError, match=r"setting 'odometry' must be a dict of OdometryConfig settings "
+                                          r"\(solver must be own or open3d, not 'open3D'\)"):
         estimate_poses(seq_dir, "hybrid", tmp_path / "p.json", {"odometry": {"solver": "open3D"}})
 
 

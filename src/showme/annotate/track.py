@@ -75,6 +75,10 @@ class TrackConfig:
     icp_solver: Literal["own", "open3d"] = "own"
     icp_levels: int = 5
 
+    def __post_init__(self) -> None:
+        if self.icp_solver not in ("own", "open3d"):
+            raise ValueError(f"icp_solver must be own or open3d, not {self.icp_solver!r}")
+
 
 def icp_point_to_plane(model: ScanModel, X_cam: np.ndarray, obj_from_cam: np.ndarray,
                        cfg: TrackConfig) -> tuple[np.ndarray, FitStats]:
@@ -87,7 +91,7 @@ def icp_point_to_plane(model: ScanModel, X_cam: np.ndarray, obj_from_cam: np.nda
         from showme.geometry.registration import icp_point_to_plane as open3d_icp
 
         levels = max(1, min(cfg.icp_levels, cfg.iterations))
-        T = open3d_icp(X_cam, model.open3d_cloud(), obj_from_cam,
+        T = open3d_icp(X_cam, model.open3d_cloud, obj_from_cam,
                        np.geomspace(cfg.start_radius_m, cfg.final_radius_m, levels), cfg.tukey_c_m or None,
                        iterations=max(1, cfg.iterations // levels)).transform
         return T, fit_stats(model, X_cam, T, cfg.final_radius_m)

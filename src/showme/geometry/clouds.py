@@ -5,6 +5,7 @@ and the RGB-D odometry)."""
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -56,14 +57,13 @@ class ScanModel:
         pts, nrm = sample_triangles(np.asarray(mesh.vertices), np.asarray(mesh.faces), count, seed=seed)
         return cls(pts, nrm, cKDTree(pts))
 
+    @cached_property
     def open3d_cloud(self):
         """The scan as an Open3D point cloud with its normals (built once, for
         :mod:`showme.geometry.registration`)."""
-        if getattr(self, "_o3d_cloud", None) is None:
-            from showme.geometry.registration import point_cloud
+        from showme.geometry.registration import point_cloud
 
-            object.__setattr__(self, "_o3d_cloud", point_cloud(self.points, self.normals))
-        return self._o3d_cloud
+        return point_cloud(self.points, self.normals)
 
     @property
     def extent(self) -> float:

@@ -41,6 +41,7 @@ from __future__ import annotations
 import json
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -84,8 +85,14 @@ class OdometryConfig:
     loop_inliers: float = 0.85
     loop_max_correction_deg: float = 8.0
     loop_start_radius_m: float = 0.03
-    solver: str = "own"
+    solver: Literal["own", "open3d"] = "own"
     icp_levels: int = 5
+
+    def __post_init__(self) -> None:
+        if self.solver not in ("own", "open3d"):
+            raise ValueError(f"solver must be own or open3d, not {self.solver!r}")
+        if self.solver == "open3d" and self.photometric:
+            raise ValueError("solver open3d has no photometric term: use solver own with photometric")
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -162,11 +169,11 @@ def rgbd_align(key: RGBDFrame, frame: RGBDFrame, key_from_frame: np.ndarray, cfg
     photometric residuals, module docstring), from ``key_from_frame``; and the inlier fraction
     (points within ``final_radius_m`` of the keyframe cloud, front-facing)."""
     X, c = frame.points, frame.grey
-    if cfg.solver == "open3d" and not cfg.photometric:
+    if cfg.solver == "open3d":
         from showme.geometry.registration import icp_point_to_plane
 
         levels = max(1, min(cfg.icp_levels, cfg.iterations))
-        T = icp_point_to_plane(X, key.model.open3d_cloud(), key_from_frame,
+        T = icp_point_to_plane(X, key.model.open3d_cloud, key_from_frame,
                                np.geomspace(cfg.start_radius_m, cfg.final_radius_m, levels), cfg.tukey_m,
                                iterations=max(1, cfg.iterations // levels)).transform
         return T, fit_stats(key.model, X, T, cfg.final_radius_m).inliers

@@ -98,6 +98,7 @@ def detect_sequence(seq: Sequence, conf: DetectionSettings, work_dir: Path | Non
 
     return cached(path, compute, load, save, "hand detections")
 
+
 def median_filter_keypoints(dets: dict[str, dict | None], frames: list[str], window: int = 5) -> dict:
     """Sliding-window (``window`` frames, centred) median of the 2-D and 3-D keypoints; frames without
     a detection stay without one and are left out of their neighbours' windows."""

@@ -205,8 +205,10 @@ class HybridSettings(MaskSettings):
             if unknown:
                 self.fail(key, f"a dict of {cfg.__name__} settings ({', '.join(unknown)} is not one)",
                           f"use some of {', '.join(sorted(known))}")
-        if self.odometry.get("solver", "own") not in ("own", "open3d"):
-            self.fail("odometry", "a dict whose solver is own or open3d", "e.g. --set odometry.solver=open3d")
+            try:
+                cfg(**getattr(self, key))
+            except ValueError as e:
+                self.fail(key, f"a dict of {cfg.__name__} settings ({e})", f"change --set {key}.KEY=...")
 
 
 @register

@@ -52,6 +52,7 @@ from showme.data.sequence import Sequence
 from showme.errors import ShowmeError
 from showme.geometry.transforms import make_transform
 from showme.log import logger, progress
+from showme.outputs import write_text
 from showme.poses.base import PoseMethod, register
 from showme.poses.features.backends import build as build_backend
 from showme.poses.features.backends import BACKENDS, get_backend
@@ -568,7 +569,7 @@ class StructureFromMotion(PoseMethod):
             loops = self._loop_pairs(seq, names, lambda: _database_descriptors(db, names), work_dir, timings)
             if loops:
                 pair_file = db.with_name("loop_pairs.txt")
-                pair_file.write_text("".join(f"{names[i]} {names[j]}\n" for i, j in loops))
+                write_text(pair_file, "".join(f"{names[i]} {names[j]}\n" for i, j in loops))
                 imported = pycolmap.ImportedPairingOptions()
                 imported.match_list_path = pair_file
                 pycolmap.match_image_pairs(db, matching_options=match, pairing_options=imported,

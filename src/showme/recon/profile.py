@@ -25,9 +25,9 @@ def profiling_enabled() -> bool:
 class Profile:
     """Summed wall seconds per named part (``section``); with ``enabled`` false every section is free."""
 
-    def __init__(self, enabled: bool | None = None, device=None):
+    def __init__(self, enabled: bool | None = None, cuda: bool = False):
         self.enabled = profiling_enabled() if enabled is None else enabled
-        self.cuda = device is not None and getattr(device, "type", str(device)) == "cuda"
+        self.cuda = cuda  # synchronise around each section (set once the device is known)
         self.seconds: dict[str, float] = defaultdict(float)
 
     def _sync(self) -> None:
