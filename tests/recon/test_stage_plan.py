@@ -27,16 +27,16 @@ def test_a_stage_override_applies_to_that_stage_only(sphere_views):
 def test_each_stage_decays_its_step_by_its_own_lr_decay(sphere_views, monkeypatch):
     """A stage's ``lr_decay`` applies to that stage: a stage without one keeps a constant SDF step even
     after a stage that decays (sdf's carving after its pose pass is the reverse case)."""
-    import torch
+    from showme.recon.row_tables import RowAdam
 
     steps = []
-    real = torch.optim.SparseAdam.step
+    real = RowAdam.step
 
     def record(self, *a, **k):
         steps.append(self.param_groups[0]["lr"])
         return real(self, *a, **k)
 
-    monkeypatch.setattr(torch.optim.SparseAdam, "step", record)
+    monkeypatch.setattr(RowAdam, "step", record)
     m = get_method("fdr", dict(SMALL, lr_decay=1.0, stages=[[32, 10, 0.0, {"lr_decay": 0.1}], [32, 10, 0.0]]))
     m.reconstruct(sphere_views, None)
     first, second = np.array(steps[:10]), np.array(steps[10:])

@@ -2,9 +2,10 @@
 
 Values live on the vertices of a regular lattice over a box (cubic cells of
 side ``voxel``); a point's value is the trilinear interpolation of its cell's
-8 corners. The tables are ``torch.nn.Embedding`` rows with sparse gradients,
-so an optimiser step only touches the cells that rays reached: a sparse voxel
-grid in effect, with dense indexing. The SDF is positive outside.
+8 corners. The tables are :class:`~showme.recon.row_tables.RowTable` s, whose
+gradient is the rows looked up, so an optimiser step (:class:`~showme.recon.row_tables.RowAdam`)
+only touches the cells that rays reached: a sparse voxel grid in effect, with dense indexing. The
+SDF is positive outside.
 """
 
 from __future__ import annotations
@@ -12,6 +13,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
+from showme.recon.row_tables import RowTable
 
 SH_C0 = 0.28209479177387814
 SH_C1 = 0.4886025119029199
@@ -48,9 +51,9 @@ class Lattice:
         return torch.stack(torch.meshgrid(*axes, indexing="ij"), dim=-1)
 
 
-def corner_indices(lat: Lattice, x):
+def corner_indices(lat: Lattice, x, with_grad: bool = True):
     """For ``Mx3`` points: ``Mx8`` flat corner indices, ``Mx8`` trilinear weights, ``Mx8x3`` weight gradients
-    (per unit length), and an ``M`` bool "inside the lattice" flag."""
+    (per unit length; ``None`` without ``with_grad``), and an ``M`` bool "inside the lattice" flag."""
     import torch
 
     lo = torch.as_tensor(lat.lo, dtype=x.dtype, device=x.device)
@@ -61,15 +64,19 @@ def corner_indices(lat: Lattice, x):
     i0 = q.floor().long()
     f = q - i0.to(q.dtype)
     offs = torch.tensor([[a, b, c] for a in (0, 1) for b in (0, 1) for c in (0, 1)], device=x.device)
-    idx3 = i0[:, None, :] + offs[None]  # M,8,3
-    flat = (idx3[..., 0] * lat.dims[1] + idx3[..., 1]) * lat.dims[2] + idx3[..., 2]
+    # the corners' flat indices: the cell's first corner plus each corner's fixed offset
+    strides = torch.as_tensor([lat.dims[1] * lat.dims[2], lat.dims[2], 1], device=x.device)
+    flat = (i0 * strides).sum(-1, keepdim=True) + (offs * strides).sum(-1)[None]
+    # per corner and axis, the weight f or 1 - f (o = 1 or 0), as arithmetic: its backward is cheaper
+    # than torch.where's, and the products below than prod's, when the points carry gradients (poses)
     o = offs[None].to(q.dtype)
-    w_axes = torch.where(o > 0, f[:, None, :], 1 - f[:, None, :])  # M,8,3
-    w = w_axes.prod(-1)
     sgn = o * 2 - 1
-    g = torch.stack([sgn[..., 0] * w_axes[..., 1] * w_axes[..., 2],
-                     sgn[..., 1] * w_axes[..., 0] * w_axes[..., 2],
-                     sgn[..., 2] * w_axes[..., 0] * w_axes[..., 1]], dim=-1) / lat.voxel
+    w_axes = (1 - o) + sgn * f[:, None, :]  # M,8,3
+    wx, wy, wz = w_axes.unbind(-1)
+    w = wx * wy * wz
+    if not with_grad:
+        return flat, w, None, inside
+    g = torch.stack([sgn[..., 0] * wy * wz, sgn[..., 1] * wx * wz, sgn[..., 2] * wx * wy], dim=-1) / lat.voxel
     return flat, w, g, inside
 
 
@@ -83,18 +90,16 @@ class FieldGrid:
         self.lat = lat
         self.device = device
         sdf_init = torch.as_tensor(sdf_init, dtype=torch.float32).reshape(-1, 1)
-        self.sdf = torch.nn.Embedding(lat.count, 1, sparse=True).to(device)
-        with torch.no_grad():
-            self.sdf.weight.copy_(sdf_init.to(device))
+        if len(sdf_init) != lat.count:
+            raise ValueError(f"{len(sdf_init)} SDF values for a lattice of {lat.count} vertices")
+        self.sdf = RowTable(sdf_init.to(device))
         self.colour = None
         if colour:
-            self.colour = torch.nn.Embedding(lat.count, int(colour_dim), sparse=True).to(device)
-            with torch.no_grad():
-                self.colour.weight.zero_()
+            self.colour = RowTable(torch.zeros(lat.count, int(colour_dim), device=device))
 
     def query(self, x, with_grad: bool = False, with_colour: bool = False):
         """``Mx3`` points -> dict with ``sdf`` (M), ``grad`` (Mx3, when asked), ``sh`` (M x colour_dim), ``inside`` (M)."""
-        flat, w, g, inside = corner_indices(self.lat, x)
+        flat, w, g, inside = corner_indices(self.lat, x, with_grad=with_grad)
         vals = self.sdf(flat)[..., 0]  # M,8
         out = {"sdf": (vals * w).sum(-1), "inside": inside}
         if with_grad:
@@ -170,16 +175,13 @@ def eikonal_smoothness(grid: FieldGrid, count: int, generator=None, points=None)
                            torch.randint(1, max(J - 1, 2), (count,), device=dev, generator=generator),
                            torch.randint(1, max(K - 1, 2), (count,), device=dev, generator=generator)], -1)
 
-    def at(d):
-        q = (ijk + torch.as_tensor(d, device=dev)).clamp_min(0)
-        q = torch.minimum(q, torch.as_tensor([I - 1, J - 1, K - 1], device=dev))
-        return grid.sdf((q[:, 0] * J + q[:, 1]) * K + q[:, 2])[:, 0]
-
-    c = at((0, 0, 0))
+    # the 7 stencil points in one table look-up
+    steps = torch.as_tensor([(0, 0, 0), (1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1)], device=dev)
+    q = torch.minimum((ijk[None] + steps[:, None]).clamp_min(0), torch.as_tensor([I - 1, J - 1, K - 1], device=dev))
+    c, xp, xm, yp, ym, zp, zm = grid.sdf(((q[..., 0] * J + q[..., 1]) * K + q[..., 2]).reshape(-1))[:, 0].reshape(7, -1)
     near = c.detach().abs() < 4 * grid.lat.voxel
     if not near.any():
         return c.sum() * 0, c.sum() * 0
-    xp, xm, yp, ym, zp, zm = (at(d) for d in ((1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1)))
     h = grid.lat.voxel
     grad = torch.stack([xp - xm, yp - ym, zp - zm], -1) / (2 * h)
     eik = ((grad.norm(dim=-1) - 1) ** 2)[near].mean()

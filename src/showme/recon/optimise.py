@@ -23,6 +23,7 @@ from showme.recon.mesh_extract import field_to_mesh
 from showme.recon.pose_refine import PoseCorrections
 from showme.recon.profile import Profile
 from showme.recon.rays import RaySampler, box_intersection, pixel_rays
+from showme.recon.row_tables import RowAdam
 from showme.recon.shading import sh_shading, unshaded_coeffs
 from showme.recon.silhouettes import SilhouetteStack
 from showme.recon.views import ViewSet
@@ -296,9 +297,9 @@ class GridSurfaceMethod(ReconMethod):
                 self.set_blur(float(blur))
                 vox = self.grid.lat.voxel
                 decay = float(self.stage.lr_decay)  # each stage's own (sdf: 1 in the pose pass)
-                opt = torch.optim.SparseAdam([
-                    {"params": [self.grid.sdf.weight], "lr": self.stage.lr_sdf * vox},
-                    {"params": [self.grid.colour.weight], "lr": self.stage.lr_colour}])
+                opt = RowAdam([
+                    {"params": [self.grid.sdf], "lr": self.stage.lr_sdf * vox},
+                    {"params": [self.grid.colour], "lr": self.stage.lr_colour}])
                 refine_now = self.poses.enabled and si < pose_stages
                 opt_pose = self.poses.optimizer(self.stage.lr_pose) if refine_now else None
                 groups = self.extra_parameter_groups()
