@@ -6,7 +6,7 @@ import trimesh
 
 from showme.geometry.clouds import estimate_normals, voxel_downsample
 from showme.geometry.registration import (fpfh_features, icp_point_to_plane, icp_point_to_point, point_cloud,
-                                          ransac_registration)
+                                          ransac_registration, shrinking_radii)
 from showme.geometry.rotations import geodesic_distance, rotvec_to_matrix
 from showme.geometry.sampling import sample_triangles
 from showme.geometry.transforms import make_sim3, make_transform, transform_points
@@ -64,3 +64,10 @@ def test_point_to_point_icp_recovers_a_similarity(scale):
     res = icp_point_to_point(src, P, np.eye(4), [0.02, 0.01, 0.005], with_scale=scale != 1.0, iterations=50)
     np.testing.assert_allclose(res.transform, S_true, atol=2e-4)
     assert res.fitness > 0.99
+
+
+def test_shrinking_radii_splits_the_steps_over_the_levels():
+    radii, steps = shrinking_radii(0.04, 0.01, 30, 5)
+    assert steps == 6 and np.allclose(radii, [0.04, 0.04 * 0.25 ** 0.25, 0.02, 0.04 * 0.25 ** 0.75, 0.01])
+    radii, steps = shrinking_radii(0.04, 0.01, 3, 5)  # never more radii than steps
+    assert steps == 1 and len(radii) == 3

@@ -89,11 +89,10 @@ def icp_point_to_plane(model: ScanModel, X_cam: np.ndarray, obj_from_cam: np.nda
     """
     if cfg.icp_solver == "open3d":
         from showme.geometry.registration import icp_point_to_plane as open3d_icp
+        from showme.geometry.registration import shrinking_radii
 
-        levels = max(1, min(cfg.icp_levels, cfg.iterations))
-        T = open3d_icp(X_cam, model.open3d_cloud, obj_from_cam,
-                       np.geomspace(cfg.start_radius_m, cfg.final_radius_m, levels), cfg.tukey_c_m or None,
-                       iterations=max(1, cfg.iterations // levels)).transform
+        radii, steps = shrinking_radii(cfg.start_radius_m, cfg.final_radius_m, cfg.iterations, cfg.icp_levels)
+        T = open3d_icp(X_cam, model.open3d_cloud, obj_from_cam, radii, cfg.tukey_c_m or None, iterations=steps).transform
         return T, fit_stats(model, X_cam, T, cfg.final_radius_m)
     T = np.asarray(obj_from_cam, dtype=np.float64).copy()
     radii = np.geomspace(cfg.start_radius_m, cfg.final_radius_m, cfg.iterations)

@@ -101,6 +101,14 @@ def icp_point_to_point(src: np.ndarray, dst, init: np.ndarray | None, max_dist: 
     return _result(res)
 
 
+def shrinking_radii(start: float, final: float, steps: int, levels: int) -> tuple[np.ndarray, int]:
+    """A solver's schedule of ``steps`` steps over radii shrinking from ``start`` to ``final`` (one step a
+    radius), as ``levels`` radii (geometric, at most ``steps``) of ``steps // levels`` steps each: the
+    ``radii`` and ``iterations`` of :func:`icp_point_to_plane`."""
+    levels = max(1, min(int(levels), int(steps)))
+    return np.geomspace(start, final, levels), max(1, int(steps) // levels)
+
+
 def icp_point_to_plane(src: np.ndarray, dst, init: np.ndarray | None, radii: np.ndarray | list[float],
                        tukey_k: float | None = None, iterations: int = 1) -> Registration:
     """Point-to-plane ICP of ``src`` onto ``dst`` (a :func:`point_cloud` with normals) from ``init``:

@@ -170,12 +170,11 @@ def rgbd_align(key: RGBDFrame, frame: RGBDFrame, key_from_frame: np.ndarray, cfg
     (points within ``final_radius_m`` of the keyframe cloud, front-facing)."""
     X, c = frame.points, frame.grey
     if cfg.solver == "open3d":
-        from showme.geometry.registration import icp_point_to_plane
+        from showme.geometry.registration import icp_point_to_plane, shrinking_radii
 
-        levels = max(1, min(cfg.icp_levels, cfg.iterations))
-        T = icp_point_to_plane(X, key.model.open3d_cloud, key_from_frame,
-                               np.geomspace(cfg.start_radius_m, cfg.final_radius_m, levels), cfg.tukey_m,
-                               iterations=max(1, cfg.iterations // levels)).transform
+        radii, steps = shrinking_radii(cfg.start_radius_m, cfg.final_radius_m, cfg.iterations, cfg.icp_levels)
+        T = icp_point_to_plane(X, key.model.open3d_cloud, key_from_frame, radii, cfg.tukey_m,
+                               iterations=steps).transform
         return T, fit_stats(key.model, X, T, cfg.final_radius_m).inliers
     T = np.asarray(key_from_frame, float).copy()
     K = key.K
