@@ -36,6 +36,6 @@ def field_to_mesh(field: np.ndarray, lo: np.ndarray, voxel: float, min_fraction:
         field[dropped] = -np.abs(field[dropped]) - 1e-6
     padded = np.pad(field, 1, constant_values=-1.0)  # closes meshes that touch the box
     verts, faces, _, _ = marching_cubes(padded, level=0.0, spacing=(voxel, voxel, voxel),
-                                        gradient_direction="descent")
+                                        gradient_direction="ascent")  # > 0 inside: outward normals
     verts = verts - voxel + np.asarray(lo, dtype=np.float64)
     return trimesh.Trimesh(verts, faces, process=True)
