@@ -298,6 +298,68 @@ def evaluate_hand_cmd(pred: Path = typer.Option(..., help="Joints file (showme.j
                f"detection {res['detection_rate']:.1f}%")
 
 
+@evaluate_app.command("decompose")
+@_friendly
+def evaluate_decompose_cmd(folder: Path = typer.Option(..., "--dir", help="The --out folder of `showme decompose`."),
+                           gt: Path = typer.Option(..., help="The sequence folder with the GT meshes."),
+                           transform: Optional[Path] = typer.Option(None, help="Sim(3) of the decomposition's frame "
+                                                                    "to the GT scan (a 4x4 JSON list, or the JSON "
+                                                                    "of `showme evaluate recon --align icp`); "
+                                                                    "default: the same frame (GT poses)."),
+                           as_json: bool = typer.Option(False, "--json", help="Print one JSON object.")):
+    """Object F-score against the GT object, label IoU, hand vertex error and MPJPE, finger contacts."""
+    from showme.data.sequence import open_sequence
+    from showme.evaluate.decompose import evaluate_decomposition
+
+    seq = open_sequence(gt)
+    M = _read_transform(transform) if transform is not None else None
+    res = evaluate_decomposition(seq, folder, transform=M)
+    if as_json:
+        _print_json(res)
+        return
+    o, f, h, c = res["object"], res["fused_as_object"], res["hand"], res["contacts"]
+    typer.echo(f"{seq.seq_id}: object F@5mm {o['fscore_5mm']:.1f}% (the fused mesh as the object: "
+               f"{f['fscore_5mm']:.1f}%), object label IoU {res['labels']['object_iou']:.3f}, hand vertex error "
+               f"{h['mean_vertex_error_mm']:.1f} mm (keypoints alone {h['keypoints_only_vertex_error_mm']:.1f} mm), "
+               f"MPJPE {h['mpjpe_mm']:.1f} mm" + ("" if c is None else
+                                                 f", fingers in contact {', '.join(c['predicted']) or 'none'} "
+                                                 f"(truth {', '.join(c['truth']) or 'none'})"))
+
+
+@app.command()
+@_friendly
+def decompose(sequence: Path = typer.Argument(..., help="A sequence folder."),
+              mesh: Path = typer.Option(..., help="The fused hand-object mesh (from `showme reconstruct`)."),
+              poses: str = typer.Option(..., help="The poses file the mesh was made from, or 'gt'."),
+              hand_model: str = typer.Option("anny", help="anny | mano (with --mano)."),
+              mano: Optional[Path] = typer.Option(None, help="Your MANO_RIGHT.pkl (licence-gated, not bundled)."),
+              out: Optional[Path] = typer.Option(None, help="Output folder (default: estimates/<seq_id>/decompose)."),
+              setting: list[str] = typer.Option([], "--set", help=_set_help("label_views=40", "hand=left")),
+              as_json: bool = typer.Option(False, "--json", help="Print one JSON object.")):
+    """The fused mesh split into the object (watertight), the parametric hand on it, and their contacts."""
+    from showme.data.poses_file import write_poses
+    from showme.data.sequence import open_sequence
+    from showme.decompose import DecomposeSettings
+    from showme.decompose import decompose as run_decompose
+
+    seq = open_sequence(sequence)
+    out = out or Path("estimates") / seq.seq_id / "decompose"
+    conf = DecomposeSettings.from_dict({"hand_model": hand_model, "mano_path": str(mano) if mano else None,
+                                        **_parse_settings(setting)})
+    poses_path = Path(poses)
+    if poses == "gt":
+        if not seq.gt_poses():
+            raise ShowmeError("the sequence has no GT poses", seq.path / "icp_res", "give --poses FILE")
+        poses_path = write_poses(Path(out) / "poses_gt.json", seq.gt_poses_file())
+    rec = run_decompose(seq, mesh, poses_path, out, conf, work_dir=Path(out) / "work")
+    if as_json:
+        _print_json(rec)
+        return
+    typer.echo(f"{seq.seq_id}: {rec['labels']['hand_vertices']} hand and {rec['labels']['object_vertices']} object "
+               f"vertices; fingers in contact: {', '.join(rec['fingers_in_contact']) or 'none'}; "
+               f"{rec['timings']['total_s']:.0f} s -> {out}")
+
+
 @app.command()
 @_friendly
 def synth(out_dir: Path = typer.Argument(..., help="Dataset root to write the sequences into."),
@@ -488,16 +550,19 @@ def bench(data_dir: Path = typer.Argument(..., help="A dataset root (or one sequ
                                               "sequence's own, else the background model) | background | gt."),
           eval_samples: int = typer.Option(200_000, help="Surface samples of each reconstruction score."),
           retry_failed: bool = typer.Option(False, help="Also redo failed cells whose settings are unchanged."),
-          report: bool = typer.Option(True, help="Write the HTML report at the end.")):
+          report: bool = typer.Option(True, help="Write the HTML report at the end."),
+          decompose: bool = typer.Option(False, help="Also split each reconstruction into the object, the hand "
+                                         "and their contacts and score them (--set decompose.KEY=VALUE).")):
     """Run the benchmark grid (sequences x pose methods x reconstruction methods), resumably."""
     from showme.bench.grid import BenchConfig
     from showme.bench.runner import run_bench
     pose_list, recon_list = _split(poses), _split(recon)
-    conf = _parse_method_settings(setting, pose_list + recon_list)
+    conf = _parse_method_settings(setting, pose_list + recon_list + (["decompose"] if decompose else []))
     cfg = BenchConfig(str(data_dir), poses=pose_list, recon=recon_list, sequences=_split(sequences) or None,
                       poses_conf={m: c for m, c in conf.items() if m in pose_list},
                       recon_conf={m: c for m, c in conf.items() if m in recon_list},
-                      estimated_masks=estimated_masks, eval_samples=eval_samples)
+                      estimated_masks=estimated_masks, eval_samples=eval_samples, decompose=decompose,
+                      decompose_conf=conf.get("decompose", {}))
     summary = run_bench(cfg, out, executor=executor, workers=workers, address=address, retry_failed=retry_failed)
     typer.echo(f"benchmark: {summary['cells']} cells ({summary['reused']} reused, {summary['ran']} run, "
                f"{summary['failed']} failed) in {summary['seconds']} s -> {Path(out) / 'results.sqlite'}")
@@ -549,6 +614,8 @@ def run_cmd(input_path: Path = typer.Argument(..., metavar="INPUT", help="A vide
             recon: str = typer.Option("sdf", help="Stage-2 method or <method>-<preset> (vh is written first as a "
                                       "quick preview)."),
             preview: bool = typer.Option(True, help="Write the vh preview before the main method."),
+            decompose: bool = typer.Option(True, help="Split the mesh into the object, the fitted hand and their "
+                                           "contacts (OUT/decompose/; --set decompose.KEY=VALUE)."),
             sleeve_color: Optional[str] = typer.Option(None, help="Sleeve colour R,G,B to remove (default: estimated)."),
             frames: int = typer.Option(1, help="Keep every N-th frame of the input."),
             max_size: int = typer.Option(640, help="Resize so that the longest side is at most this (0: keep)."),
@@ -573,10 +640,10 @@ def run_cmd(input_path: Path = typer.Argument(..., metavar="INPUT", help="A vide
         intr = [fx, fy if fy is not None else fx, cx, cy]
     elif any(v is not None for v in (fy, cx, cy)):
         raise ShowmeError("--fy/--cx/--cy need --fx", None, "give --fx (and optionally the others)")
-    conf = _parse_method_settings(setting, [poses, recon])
+    conf = _parse_method_settings(setting, [poses, recon, "decompose"])
     cfg = RunConfig(poses=poses, recon=recon, preview=preview, intrinsics=intr, sleeve_rgb=_parse_rgb(sleeve_color),
                     step=frames, max_size=max_size, max_frames=max_frames, recon_conf=conf.get(recon, {}),
-                    poses_conf=conf.get(poses, {}))
+                    poses_conf=conf.get(poses, {}), decompose=decompose, decompose_conf=conf.get("decompose", {}))
     run_pipeline(input_path, out, cfg)
 
 

@@ -102,3 +102,22 @@ def test_report_cli_and_errors(run_dir, tmp_path):
     assert r.exit_code == 2 and "results.sqlite" in r.output and "showme bench" in r.output
     with pytest.raises(ShowmeError, match="unknown report format"):
         write_report(run_dir, "pdf")
+
+
+def test_decompose_table_averages_the_scores_and_counts_failures():
+    from showme.report.tables import table_decompose
+
+    def cell(seq, dec):
+        return {"kind": "recon", "poses_method": "gt", "recon_method": "sdf", "sequence": seq, "status": "ok",
+                "metrics": {"fscore_5mm": 90.0, "decompose": dec}}
+
+    def scores(obj, fused, iou, hand, kp, mpjpe, tp, fp, fn):
+        return {"object": {"fscore_5mm": obj}, "fused_as_object": {"fscore_5mm": fused}, "labels": {"object_iou": iou},
+                "hand": {"mean_vertex_error_mm": hand, "keypoints_only_vertex_error_mm": kp, "mpjpe_mm": mpjpe},
+                "contacts": {"tp": tp, "fp": fp, "fn": fn}, "seconds": 60.0}
+
+    cells = [cell("a", scores(90, 60, 0.8, 4, 6, 5, 4, 0, 0)), cell("b", scores(70, 50, 0.6, 8, 10, 7, 2, 1, 1)),
+             cell("c", {"error": "no hand"}), {**cell("d", None), "metrics": {"fscore_5mm": 80.0}}]
+    t = table_decompose(cells)
+    assert t.rows == [["gt", "sdf", 80.0, 55.0, 0.7, 6.0, 8.0, 6.0, "86 / 86", 1, 60.0, 3]]
+    assert table_decompose([{**cell("d", None), "metrics": {}}]) is None

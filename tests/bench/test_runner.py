@@ -144,3 +144,16 @@ def test_bad_input_gives_one_line_errors(bench_data, tmp_path):
     (tmp_path / "c" / "results.sqlite").write_text("not a database")
     with pytest.raises(ShowmeError, match="results database"):
         run_bench(small_config(bench_data), tmp_path / "c", live=False)
+
+
+def test_decompose_joins_the_recon_cells_only_when_asked(bench_data):
+    seq = str(bench_data / "20230101000000")
+    fp = sequence_fingerprint(seq)
+    plain = plan_cells(small_config(bench_data), [("20230101000000", seq, fp)])
+    asked = plan_cells(small_config(bench_data, decompose=True, decompose_conf={"label_views": 8}),
+                       [("20230101000000", seq, fp)])
+    assert all("decompose" not in c.settings for c in plain)
+    recon = [c for c in asked if c.kind == "recon"]
+    assert recon and all(c.settings["decompose"]["label_views"] == 8 for c in recon)
+    assert [c.settings_hash for c in plain if c.kind == "poses"] == [c.settings_hash for c in asked if c.kind == "poses"]
+    assert {c.settings_hash for c in plain if c.kind == "recon"}.isdisjoint(c.settings_hash for c in recon)

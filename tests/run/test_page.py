@@ -124,6 +124,11 @@ def test_stage_sentences_and_verdict_say_what_happened():
     assert stage_sentence("mesh", {"status": "failed", "error": "out of memory"}) == "Failed: out of memory."
     assert stage_sentence("mesh", {"status": "done", "method": "vh", "faces": 1234, "units": "m"}).endswith(
         "1,234 faces, in metres.")
+    dec = {"status": "done", "object_vertices": 5000, "hand_vertices": 2000, "watertight": True,
+           "fingers_in_contact": ["index", "middle"]}
+    assert stage_sentence("decompose", dec) == (
+        "The mesh split into the object (5,000 vertices, closed into a watertight mesh) and the hand (2,000 "
+        "vertices, a parametric hand fitted on them); fingers touching the object: index, middle.")
     rec = {"stages": {"poses": poses, "mesh": {"status": "done", "method": "vh", "faces": 1234, "units": "m"}}}
     v = verdict(rec, info, {"median_iou": 0.6, "min_iou": 0.4, "frames": 24})
     assert v.startswith("58 of 60 frames posed by hybrid-video. Mesh by vh: 1,234 faces, in metres.")

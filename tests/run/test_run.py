@@ -102,8 +102,16 @@ def test_video_in_mesh_out_and_rerun_reuses(video, default_run):
     # `pytest tests/run -s`: F@5mm 47.9-49.9%, rotation error 6.1-6.3 deg (with three development runs)
     assert f > 30
     assert rot < 15
+    # the decompose stage: done (its files and figures there), or failed with its reason and the mesh kept
+    if st["decompose"]["status"] == "done":
+        for name in ("decompose/object.ply", "decompose/hand.obj", "decompose/contacts.json",
+                     "figures/decompose_frames.png", "figures/decompose_turntable.png"):
+            assert (out / name).is_file(), name
+    else:
+        assert st["decompose"]["status"] == "failed" and st["decompose"]["error"]
     again = run_pipeline(path, out, RunConfig(recon="vh", preview=False))
     assert again["stages"]["mesh"]["seconds"] == st["mesh"]["seconds"]  # nothing redone
+    assert again["stages"]["decompose"] == st["decompose"]
 
 
 @pytest.mark.slow

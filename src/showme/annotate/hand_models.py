@@ -52,6 +52,16 @@ class AnnyHandModel:
         #: each finger bone's flexion axis (its rest frame), for the anatomical prior
         self.flexion_axes = np.stack([self._hand._axes[b] for b in self.bones])
 
+    def regions(self) -> dict[str, np.ndarray]:
+        """Contact regions (``V`` bool each): per finger its two last segments (dominated by its middle and
+        distal bones, as the synthetic grasps define a finger's contact), and ``palm`` (every vertex no
+        finger bone dominates)."""
+        fingers = {f: self._hand.finger_vertex_mask(f, 1) for f in FINGER_ORDER}
+        any_finger = np.zeros(len(self._hand.dominant_bone), bool)
+        for f in FINGER_ORDER:
+            any_finger |= self._hand.finger_vertex_mask(f, 0)
+        return {**fingers, "palm": ~any_finger}
+
     def rest_pose(self):
         from showme.synth.hand import HandPose
 
@@ -170,6 +180,12 @@ class ManoHandModel:
                 cand = np.flatnonzero(dom == ch[2])
                 cand = cand if len(cand) else np.arange(V)
                 self._tips[f] = int(cand[np.argmax(np.linalg.norm(vt[cand] - Jr[ch[2]], axis=1))])
+
+    def regions(self) -> dict[str, np.ndarray]:
+        """Contact regions (``V`` bool each): per finger the vertices its two last joints dominate (by the
+        skinning weights), and ``palm`` (those the root joint dominates)."""
+        dom = np.argmax(self.weights.numpy(), axis=1)
+        return {**{f: np.isin(dom, ch[1:]) for f, ch in _MANO_CHAINS.items()}, "palm": dom == 0}
 
     def forward(self, pose, shape):
         """``pose`` (45,), ``shape`` (10,) -> vertices ``Vx3``, keypoints ``21x3`` (hand frame)."""

@@ -45,6 +45,8 @@ class BenchConfig:
         estimated_align: alignment of meshes made from estimated poses before scoring (``icp``: the
             trajectory's alignment to GT refined by ICP, as the paper; ``poses``: that alignment only).
         max_pairs: relative-pose pairs per sequence (a seeded subset beyond it).
+        decompose: each reconstruction also split into the object, the hand and their contacts
+            (``showme decompose``, settings ``decompose_conf``) and scored (``showme evaluate decompose``).
     """
 
     data_dir: str
@@ -59,6 +61,8 @@ class BenchConfig:
     eval_seed: int = 0
     estimated_align: str = "icp"
     max_pairs: int = 20_000
+    decompose: bool = False
+    decompose_conf: dict = field(default_factory=dict)
 
     def to_json(self) -> dict:
         return asdict(self)
@@ -148,5 +152,9 @@ def plan_cells(config: BenchConfig, sequences: list[tuple[str, str, str]]) -> li
                       "masks": config.gt_masks if pm == "gt" else config.estimated_masks,
                       "align": "none" if pm == "gt" else config.estimated_align,
                       "eval_samples": config.eval_samples, "eval_seed": config.eval_seed}
+                if config.decompose:  # only then: the cells of a run without it keep their hashes
+                    from showme.decompose import DecomposeSettings
+
+                    rs["decompose"] = DecomposeSettings.from_dict(config.decompose_conf).to_dict()
                 recon_cells.append(Cell("recon", seq_id, seq_dir, pm, rm, rs, settings_hash(rs), [pcell.cell_id]))
     return cells + recon_cells

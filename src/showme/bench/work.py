@@ -144,4 +144,33 @@ def _recon_cell(p: dict) -> tuple[dict, dict]:
                                       "trans_err_m_before": before["trans_err_m"],
                                       "trans_err_m_after": after["trans_err_m"]}
         outputs["refined_poses"] = str(refined)
+    if s.get("decompose"):
+        metrics["decompose"], folder = _decompose(seq, out, refined if refined.is_file() else Path(p["poses_output"]),
+                                                  s["decompose"], metrics.get("alignment", {}).get("matrix"),
+                                                  s["align"] == "none")
+        outputs["decompose"] = str(folder)
     return metrics, outputs
+
+
+def _decompose(seq, mesh: Path, poses_path: Path, conf: dict, alignment, same_frame: bool) -> tuple[dict, Path]:
+    """The mesh decomposed into ``<mesh>_decompose/`` and scored against the GT (moved by the mesh's own
+    alignment to the GT scan unless it is already in that frame); a failure is the score's ``error``, the
+    reconstruction's scores stand."""
+    import time
+
+    import numpy as np
+
+    from showme.decompose import DecomposeSettings, decompose
+    from showme.errors import ShowmeError
+    from showme.evaluate.decompose import evaluate_decomposition
+
+    folder = mesh.with_name(mesh.stem + "_decompose")
+    t0 = time.time()
+    try:
+        rec = decompose(seq, mesh, poses_path, folder, DecomposeSettings.from_dict(conf), work_dir=folder / "work")
+        res = evaluate_decomposition(seq, folder, None if same_frame or alignment is None else np.asarray(alignment))
+    except ShowmeError as e:
+        return {"error": e.one_line()}, folder
+    res["seconds"] = round(time.time() - t0, 2)
+    res["watertight"] = rec["object"]["watertight"]
+    return res, folder

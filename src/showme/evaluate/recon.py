@@ -78,6 +78,7 @@ def evaluate_reconstruction(
     gt: Geometry | str | Path,
     config: ReconEvalConfig | None = None,
     transform: np.ndarray | None = None,
+    crop_bounds: np.ndarray | None = None,
 ) -> dict:
     """Score a predicted mesh or cloud against the GT scan.
 
@@ -86,7 +87,10 @@ def evaluate_reconstruction(
             empty geometry is a failed reconstruction.
         gt: the GT mesh or cloud.
         config: the settings; ``transform``: a ``4x4`` Sim(3) from the
-            prediction's frame to the GT frame (mode ``poses``, or ICP start).
+            prediction's frame to the GT frame (mode ``poses``, or ICP start);
+            ``crop_bounds``: the ``2x3`` box the prediction is cropped to (default: the GT's own; an
+            object scored alone is cropped to the hand-object scan's box, so the hand left in a
+            prediction counts against its accuracy).
     Returns:
         a dict with ``acc_cm``, ``comp_cm``, ``acc_ratio_5mm``, ``comp_ratio_5mm``,
         ``fscore_5mm``, ``fscore_2mm`` (percent), ``fscore_curve`` /
@@ -134,7 +138,8 @@ def evaluate_reconstruction(
             Pn = Pn @ M[:3, :3].T
             Pn /= np.maximum(np.linalg.norm(Pn, axis=1, keepdims=True), 1e-12)
 
-    keep = crop_to_box(P, gt_geom.bounds, config.crop_margin)
+    keep = crop_to_box(P, gt_geom.bounds if crop_bounds is None else np.asarray(crop_bounds, float),
+                       config.crop_margin)
     num_before_crop = len(P)
     P = P[keep]
     Pn = None if Pn is None else Pn[keep]

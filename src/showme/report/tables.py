@@ -167,6 +167,34 @@ def table_pose_refinement(cells: list[dict]) -> Table | None:
     return t if t.rows else None
 
 
+def table_decompose(cells: list[dict]) -> Table | None:
+    """The decompositions of a run with ``--decompose``: the object's F-score against the GT object beside
+    the fused mesh taken for the object, the label IoU, the hand's vertex error and MPJPE beside the
+    keypoint fit alone, the fingers' contact precision and recall (over all fingers of all sequences)."""
+    t = Table("decompose", "Decomposition: the object, the hand and their contacts",
+              ["Poses", "Recon", "Object F@5mm (%)", "Fused as object F@5mm (%)", "Label IoU",
+               "Hand vertex err. (mm)", "Keypoints alone (mm)", "MPJPE (mm)", "Contact P / R (%)", "Failed",
+               "Time / seq. (s)", "Sequences"])
+    for pm, rm, rows in recon_groups(cells):
+        dec = [c["metrics"].get("decompose") for c in rows if c["status"] == "ok" and c["metrics"].get("decompose")]
+        if not dec:
+            continue
+        ok = [d for d in dec if "error" not in d]
+        tp = sum((d.get("contacts") or {}).get("tp", 0) for d in ok)
+        fp = sum((d.get("contacts") or {}).get("fp", 0) for d in ok)
+        fn = sum((d.get("contacts") or {}).get("fn", 0) for d in ok)
+        pr = f"{100 * tp / max(tp + fp, 1):.0f} / {100 * tp / max(tp + fn, 1):.0f}" if ok else None
+        t.rows.append([pm, rm, _mean(d["object"]["fscore_5mm"] for d in ok),
+                       _mean(d["fused_as_object"]["fscore_5mm"] for d in ok),
+                       _mean(d["labels"]["object_iou"] for d in ok), _mean(d["hand"]["mean_vertex_error_mm"] for d in ok),
+                       _mean(d["hand"]["keypoints_only_vertex_error_mm"] for d in ok),
+                       _mean(d["hand"]["mpjpe_mm"] for d in ok), pr, len(dec) - len(ok),
+                       _mean(d.get("seconds") for d in ok), len(dec)])
+    t.notes.append("Scored against the GT object and hand after the fused mesh's own alignment; a failed "
+                   "decomposition (no hand found) is counted under Failed and left out of the means.")
+    return t if t.rows else None
+
+
 def table_failures(cells: list[dict]) -> Table:
     t = Table("failures", "Failed cells", ["Cell", "Error"])
     for c in cells:
@@ -195,6 +223,9 @@ def all_tables(cells: list[dict], seqs: dict[str, dict]) -> list[Table]:
     ref = table_pose_refinement(cells)
     if ref is not None:
         out.append(ref)
+    dec = table_decompose(cells)
+    if dec is not None:
+        out.append(dec)
     out += breakdown_tables(cells, seqs)
     out.append(table_per_sequence(cells, seqs))
     out.append(table_failures(cells))

@@ -1,8 +1,7 @@
 """Colours for a reconstructed mesh from its posed frames, and turntable renders of it.
 
-Each vertex takes the weighted mean of the frame colours it projects to, over the views that see
-it: in front of the camera, facing it (weight: the cosine between its normal and the view ray),
-and not hidden (its depth within 1% of the mesh's depth image at that pixel, ray cast with embree).
+Each vertex takes the weighted mean of the frame colours it projects to, over the views that see it
+(:func:`showme.geometry.vertex_views.vertex_means`).
 """
 
 from __future__ import annotations
@@ -12,48 +11,17 @@ import numpy as np
 from showme.geometry.camera import Intrinsics
 
 
-def _depth_image(mesh, intr: Intrinsics, cam_from_obj: np.ndarray) -> np.ndarray:
-    from showme.geometry.raycast import render_depth_labels
-
-    depth, _ = render_depth_labels([(mesh, 1)], intr, cam_from_obj)
-    return depth
-
-
 def vertex_colours(mesh, views: list[tuple[np.ndarray, Intrinsics, np.ndarray]], scale: float = 0.5) -> np.ndarray:
     """``Vx3`` uint8 colours of ``mesh`` (object frame) from ``views``: ``(rgb HxWx3, intrinsics, cam_from_obj)``.
 
     Depth tests run at ``scale`` times the image size. Vertices no view sees are grey.
     """
-    V = np.asarray(mesh.vertices, float)
-    N = np.asarray(mesh.vertex_normals, float)
-    acc = np.zeros((len(V), 3))
-    wsum = np.zeros(len(V))
-    for rgb, intr, T in views:
-        h, w = rgb.shape[:2]
-        small = intr.scaled(max(1, int(w * scale)), max(1, int(h * scale)))
-        depth = _depth_image(mesh, small, T)
-        Xc = V @ T[:3, :3].T + T[:3, 3]
-        z = Xc[:, 2]
-        front = z > 1e-6
-        u = small.fx * Xc[:, 0] / np.where(front, z, 1) + small.cx
-        v = small.fy * Xc[:, 1] / np.where(front, z, 1) + small.cy
-        ui, vi = np.floor(u).astype(int), np.floor(v).astype(int)
-        inside = front & (ui >= 0) & (vi >= 0) & (ui < small.width) & (vi < small.height)
-        idx = np.nonzero(inside)[0]
-        d = depth[vi[idx], ui[idx]]
-        visible = (d > 0) & (np.abs(z[idx] - d) < 0.01 * d + 1e-4)
-        idx = idx[visible]
-        ray = -Xc[idx] / np.linalg.norm(Xc[idx], axis=1, keepdims=True)
-        cos = np.sum((N[idx] @ T[:3, :3].T) * ray, axis=1)
-        keep = cos > 0.2
-        idx, cos = idx[keep], cos[keep]
-        U = np.clip((u[idx] / scale).astype(int), 0, w - 1)
-        Vv = np.clip((v[idx] / scale).astype(int), 0, h - 1)
-        acc[idx] += cos[:, None] * rgb[Vv, U].astype(float)
-        wsum[idx] += cos
-    out = np.full((len(V), 3), 128.0)
+    from showme.geometry.vertex_views import vertex_means
+
+    mean, wsum = vertex_means(mesh, views, scale)
+    out = np.full((len(mean), 3), 128.0)
     seen = wsum > 0
-    out[seen] = acc[seen] / wsum[seen, None]
+    out[seen] = mean[seen]
     return out.clip(0, 255).astype(np.uint8)
 
 

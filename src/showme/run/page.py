@@ -94,6 +94,12 @@ def stage_sentence(name: str, st: dict, poses_info: dict | None = None) -> str:
     if name in ("mesh", "preview"):
         return (f"{'Preview' if name == 'preview' else 'Mesh'} by {_method_words(st.get('method', ''))}: "
                 f"{st.get('faces', 0):,} faces, in {'metres' if st.get('units') == 'm' else 'arbitrary units'}.")
+    if name == "decompose":
+        fingers = ", ".join(st.get("fingers_in_contact") or []) or "none"
+        return (f"The mesh split into the object ({st.get('object_vertices', 0):,} vertices, closed into a "
+                f"{'watertight' if st.get('watertight') else 'not quite closed'} mesh) and the hand "
+                f"({st.get('hand_vertices', 0):,} vertices, a parametric hand fitted on them); fingers touching "
+                f"the object: {fingers}.")
     if name == "report":
         return "This page."
     return ", ".join(f"{a}: {b}" for a, b in st.items() if a not in ("status", "seconds", "key"))
@@ -125,6 +131,70 @@ def verdict(record: dict, poses_info: dict, agreement: dict | None) -> str:
                    f"The mesh's outline matches the masks (median IoU {iou:.2f} over {agreement['frames']} frames, "
                    f"lowest {agreement['min_iou']:.2f}).")
     return " ".join(out)
+
+
+def _parts_overlay(rgb: np.ndarray, parts: list[tuple[object, tuple[int, int, int]]], intr, cam_from_obj: np.ndarray,
+                   alpha: float = 0.65) -> tuple[np.ndarray, np.ndarray]:
+    """``rgb`` with the meshes of ``parts`` (``(trimesh, colour)``, one frame, the nearest surface wins)
+    shaded over it in their colours, and the ``HxW`` pixels they cover."""
+    import trimesh
+
+    from showme.geometry.raycast import cast_pixels
+
+    mesh = trimesh.util.concatenate([m for m, _ in parts])
+    owner = np.concatenate([np.full(len(m.faces), k) for k, (m, _) in enumerate(parts)])
+    colours = np.asarray([c for _, c in parts], np.float32)
+    ray, tri, _, _, dirs = cast_pixels(mesh, intr, cam_from_obj)
+    out = rgb.astype(np.float32).reshape(-1, 3).copy()
+    covered = np.zeros(len(out), bool)
+    if len(ray):
+        shade = np.clip(np.abs(np.sum(mesh.face_normals[tri] * dirs[ray], axis=1)), 0.15, 1.0)[:, None]
+        out[ray] = (1 - alpha) * out[ray] + alpha * shade * colours[owner[tri]]
+        covered[ray] = True
+    return np.clip(out, 0, 255).astype(np.uint8).reshape(rgb.shape), covered.reshape(rgb.shape[:2])
+
+
+#: the colours of the object and the hand in the page's figures
+OBJECT_RGB, HAND_RGB = (90, 160, 230), (235, 110, 80)
+
+
+def decompose_figures(out: Path, seq, poses: dict, st: dict, fig: Path) -> list[tuple[str, str]]:
+    """The decompose stage's figures: the object and the hand drawn over three frames, and a turntable of
+    the two; ``[(file name, caption)]``."""
+    import json
+
+    import trimesh
+    from PIL import Image
+
+    from showme.data.images import write_png
+    from showme.report.thumbnails import crop_square
+    from showme.run.colour import turntable
+
+    folder = Path(st["folder"])
+    rec = json.loads((folder / "decompose.json").read_text())
+    scale = float(rec.get("scale_m_per_unit", 1.0))
+    obj = trimesh.load(folder / "object.ply", force="mesh", process=False)
+    hand = trimesh.load(folder / "hand.obj", force="mesh", process=False)
+    parts = [(obj, OBJECT_RGB), (hand, HAND_RGB)]
+    frames = [f for f in seq.frame_ids if poses.get(f) is not None]
+    tiles = []
+    for f in dict.fromkeys(frames[int(round(i))] for i in np.linspace(0, len(frames) - 1, min(3, len(frames)))):
+        rgb = seq.rgb(f)
+        h = int(round(rgb.shape[0] * 480 / rgb.shape[1]))
+        small = np.asarray(Image.fromarray(rgb).resize((480, h), Image.BILINEAR))
+        T = np.asarray(poses[f], float).copy()
+        T[:3, 3] *= scale
+        img, covered = _parts_overlay(small, parts, seq.intrinsics(f).scaled(480, h), T)
+        tiles.append(crop_square(img, covered, 220))
+    out_figs = []
+    if tiles:
+        write_png(fig / "decompose_frames.png", np.concatenate(tiles, axis=1))
+        out_figs.append(("decompose_frames.png", "the object (blue) and the fitted hand (red) drawn over frames"))
+    both = trimesh.util.concatenate([obj, hand])
+    colours = np.concatenate([np.tile(OBJECT_RGB, (len(obj.vertices), 1)), np.tile(HAND_RGB, (len(hand.vertices), 1))])
+    write_png(fig / "decompose_turntable.png", turntable(both, colours.astype(np.uint8)))
+    out_figs.append(("decompose_turntable.png", "turntable of the object (watertight, blue) and the hand (red)"))
+    return out_figs
 
 
 def write_page(out: Path, seq, poses_path: Path, record: dict) -> Path:
@@ -179,6 +249,10 @@ def write_page(out: Path, seq, poses_path: Path, record: dict) -> Path:
                 write_viewer(out, mesh, pf.poses, units)
                 view = view_html(units)
                 agreement = silhouette_agreement(mesh, pf.poses, seq.mask, seq.intrinsics)
+    dec = record["stages"].get("decompose", {})
+    if dec.get("status") == "done":
+        refined = out / "mesh.poses.json"
+        images += decompose_figures(out, seq, read_poses(refined).poses if refined.is_file() else pf.poses, dec, fig)
     info = pf.info or {}
     rows = "".join(f"<tr><td>{html.escape(k)}</td><td>{html.escape(stage_sentence(k, v, info))}</td>"
                    f"<td>{html.escape(str(v.get('seconds', '')))}</td></tr>" for k, v in record["stages"].items())
@@ -195,7 +269,11 @@ def write_page(out: Path, seq, poses_path: Path, record: dict) -> Path:
         f"<p class='verdict'>{html.escape(verdict(record, info, agreement))}</p>"
         f"{view}"
         f"<p>Input: <code>{html.escape(str(record['stages'].get('import', {}).get('sequence', '')))}</code>. "
-        f"Mesh: <a href='mesh.ply'>mesh.ply</a>, <a href='mesh.glb'>mesh.glb</a>; poses: "
+        f"Mesh: <a href='mesh.ply'>mesh.ply</a>, <a href='mesh.glb'>mesh.glb</a>"
+        + ("; the object alone: <a href='decompose/object.glb'>decompose/object.glb</a>, the hand: "
+           "<a href='decompose/hand.obj'>decompose/hand.obj</a>, contacts: "
+           "<a href='decompose/contacts.json'>decompose/contacts.json</a>" if dec.get("status") == "done" else "")
+        + "; poses: "
         f"<a href='{html.escape(poses_path.name)}'>{html.escape(poses_path.name)}</a>.</p>"
         "<h2>What each stage did</h2><table><tr><th>stage</th><th>what it did</th><th>seconds</th></tr>"
         f"{rows}</table><h2>Figures</h2>{body}</body></html>")

@@ -17,7 +17,10 @@ unchanged (so an interrupted run picks up where it stopped):
 5. ``preview``: the visual hull (``OUT/preview_vh.ply``), written before the slower method.
 6. ``mesh``: stage 2 (default ``sdf``, so ``sdf-video``), ``OUT/mesh.ply`` and ``OUT/mesh.glb`` with vertex colours
    from the frames; in metres when the poses are metric (the hand gives the scale).
-7. ``report``: ``OUT/index.html`` with frames, masks, the camera path and turntable renders.
+7. ``decompose``: the mesh split into the object (``OUT/decompose/object.ply``, watertight), the
+   parametric hand fitted on it and their contacts (:mod:`showme.decompose`); a failure here (no hand
+   found) is recorded and the run goes on: the mesh stays as it is.
+8. ``report``: ``OUT/index.html`` with frames, masks, the camera path and turntable renders.
 """
 
 from __future__ import annotations
@@ -59,6 +62,8 @@ class RunConfig:
     blur_ratio: float = 0.35
     recon_conf: dict = field(default_factory=dict)
     poses_conf: dict = field(default_factory=dict)
+    decompose: bool = True
+    decompose_conf: dict = field(default_factory=dict)
 
 
 def _say(msg: str) -> None:
@@ -72,7 +77,7 @@ def stage_key(previous: str, **settings) -> str:
 
 
 #: the stages in their order: a stage that is computed again makes every later one stale
-STAGES = ("import", "masks", "intrinsics", "poses", "preview", "mesh", "report")
+STAGES = ("import", "masks", "intrinsics", "poses", "preview", "mesh", "decompose", "report")
 
 
 class RunRecord:
@@ -152,6 +157,10 @@ def run_pipeline(input_path: str | Path, out: str | Path, config: RunConfig | No
             _mesh(seq, poses_path, "vh", out / "preview_vh.ply", {}, rec, "preview", key)
         stage = "mesh"
         _mesh(seq, poses_path, recon_method, out / "mesh.ply", config.recon_conf, rec, "mesh", key)
+        if config.decompose:
+            stage = "decompose"
+            _decompose(seq, poses_path, out, config, rec, stage_key(key, method=recon_method,
+                                                                       conf=config.recon_conf))
         stage = "report"
         from showme.run.page import write_page
 
@@ -365,6 +374,39 @@ def _poses(seq, out: Path, config: RunConfig, rec: RunRecord, key: str, method: 
     rec.done("poses", key=key, method=method, posed=n, frames=len(pf.poses), metric_scale=pf.metric_scale,
              file=str(path), seconds=round(time.time() - t0, 2) if fresh else rec.stage("poses").get("seconds"))
     return path, key
+
+
+def _decompose(seq, poses_path: Path, out: Path, config: RunConfig, rec: RunRecord, key: str) -> None:
+    """The ``decompose`` stage: the mesh split into the object, the hand and their contacts in
+    ``OUT/decompose/``; an error is recorded under the stage and the run goes on (the mesh is kept)."""
+    from showme.decompose import DecomposeSettings, decompose
+    from showme.outputs import file_record, matches_record
+
+    key = stage_key(key, conf=config.decompose_conf)
+    folder = out / "decompose"
+    st = rec.stage("decompose")
+    if rec.current("decompose", key) and matches_record(folder / "object.ply", st.get("object_file")):
+        _say(f"7. decompose: reusing {folder}")
+        return
+    rec.start("decompose")
+    t0 = time.time()
+    _say("7. decompose: the object, the hand and their contacts")
+    mesh = out / "mesh.ply"
+    refined = mesh.with_name("mesh.poses.json")
+    try:
+        r = decompose(seq, mesh, refined if refined.is_file() else poses_path, folder,
+                      DecomposeSettings.from_dict(config.decompose_conf), work_dir=out / "work")
+    except ShowmeError as e:
+        rec.failed("decompose", e.one_line())
+        _say(f"   decompose failed: {e.one_line()}; the mesh is kept as it is")
+        return
+    fingers = ", ".join(r["fingers_in_contact"]) or "none"
+    _say(f"   object {folder / 'object.ply'} ({'watertight' if r['object']['watertight'] else 'not watertight'}), "
+         f"hand {folder / 'hand.obj'}; fingers in contact: {fingers}")
+    rec.done("decompose", key=key, folder=str(folder), fingers_in_contact=r["fingers_in_contact"],
+             watertight=r["object"]["watertight"], hand_vertices=r["labels"]["hand_vertices"],
+             object_vertices=r["labels"]["object_vertices"], scale_from=r["scale_from"],
+             seconds=round(time.time() - t0, 2), object_file=file_record(folder / "object.ply"))
 
 
 def _mesh(seq, poses_path: Path, method: str, out_mesh: Path, conf: dict, rec: RunRecord, stage: str,
