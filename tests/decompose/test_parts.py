@@ -73,3 +73,24 @@ def test_hand_model_regions_cover_fingers_and_palm():
     assert set(regions) == {"thumb", "index", "middle", "ring", "little", "palm"}
     total = sum(m.astype(int) for m in regions.values())
     assert total.max() == 1 and all(m.sum() > 20 for m in regions.values())
+
+
+def test_a_left_hand_is_fitted_as_the_mirror_image_of_the_right():
+    import torch
+
+    from showme.annotate.hand_models import AnnyHandModel
+    from showme.decompose.hand_fit import placed_hand
+    from showme.decompose.pipeline import DecomposeSettings, _keypoint_fit
+    from showme.geometry.rotations import rotation_about_axis
+
+    model = AnnyHandModel()
+    pose = torch.zeros(model.pose_size, dtype=torch.float64)
+    pose[3:6] = torch.tensor([0.0, 0.0, 0.6], dtype=torch.float64)  # one bent joint
+    with torch.no_grad():
+        _, kp = model.forward(pose, torch.zeros(model.shape_size, dtype=torch.float64))
+    R = rotation_about_axis([0.3, 1.0, 0.2], 0.8)
+    right = kp.numpy() @ R.T + [0.02, -0.01, 0.4]
+    left = right * [-1.0, 1.0, 1.0]  # the same hand seen in a mirror: a left hand
+    params, rmse = _keypoint_fit(model, left, DecomposeSettings(hand="left"))
+    _, fitted = placed_hand(model, params, mirror=True)
+    assert rmse < 0.002 and np.abs(fitted - left).max() < 0.004

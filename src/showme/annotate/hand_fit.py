@@ -126,6 +126,24 @@ def opt_zero(params):
             p.grad = None
 
 
+def surface_sampler(model, pose, shape, count: int, rng: np.random.Generator):
+    """Points that stand for the hand's surface and move with its vertices: ``count`` faces drawn by area
+    (of the hand at ``pose``, ``shape``) and fixed barycentric coordinates in each. Returns the faces'
+    vertex indices ``count x 3`` (torch long) and the coordinates ``count x 3``; a point is
+    ``(bary[:, :, None] * V[fsel]).sum(1)``."""
+    import torch
+
+    faces = torch.as_tensor(np.asarray(model.faces), dtype=torch.long)
+    with torch.no_grad():
+        V0, _ = model.forward(pose, shape)
+    tri = V0[faces].numpy()
+    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    fidx = rng.choice(len(area), size=count, p=area / area.sum())
+    r1, r2 = np.sqrt(rng.random(count)), rng.random(count)
+    bary = torch.as_tensor(np.stack([1 - r1, r1 * (1 - r2), r1 * r2], -1))
+    return faces[torch.as_tensor(fidx)], bary
+
+
 def fit_hand_surface(model, params, scan_pts: np.ndarray, scan_nrm: np.ndarray, obj_pts: np.ndarray | None,
                      obj_nrm: np.ndarray | None, cfg: HandFitConfig) -> dict:
     """Refine ``params`` (pose, shape, g, t) on the paper's surface objective (see the module
@@ -133,16 +151,7 @@ def fit_hand_surface(model, params, scan_pts: np.ndarray, scan_nrm: np.ndarray, 
     import torch
 
     pose, shape, g, t = params
-    rng = np.random.default_rng(cfg.seed)
-    faces = torch.as_tensor(model.faces, dtype=torch.long)
-    with torch.no_grad():
-        V0, _ = model.forward(pose, shape)
-    tri = V0[faces].numpy()
-    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
-    fidx = rng.choice(len(area), size=cfg.hand_samples, p=area / area.sum())
-    r1, r2 = np.sqrt(rng.random(cfg.hand_samples)), rng.random(cfg.hand_samples)
-    bary = torch.as_tensor(np.stack([1 - r1, r1 * (1 - r2), r1 * r2], -1))
-    fsel = faces[torch.as_tensor(fidx)]
+    fsel, bary = surface_sampler(model, pose, shape, cfg.hand_samples, np.random.default_rng(cfg.seed))
     P = torch.as_tensor(scan_pts)
     N = torch.as_tensor(scan_nrm)
     scan_tree = cKDTree(scan_pts)

@@ -103,21 +103,13 @@ def fit_to_surface(model, params, surface_pts: np.ndarray, frames: FrameKeypoint
     after (mm², px) and the seconds."""
     import torch
 
-    from showme.annotate.hand_fit import _lbfgs, _rigid, opt_zero
+    from showme.annotate.hand_fit import _lbfgs, _rigid, opt_zero, surface_sampler
 
     t0 = time.perf_counter()
     pose, shape, g, t = params
     flip = torch.tensor([-1.0 if mirror else 1.0, 1.0, 1.0], dtype=torch.float64)
     rng = np.random.default_rng(cfg.seed)
-    faces = torch.as_tensor(np.asarray(model.faces), dtype=torch.long)
-    with torch.no_grad():
-        V0, _ = model.forward(pose, shape)
-    tri = V0[faces].numpy()
-    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
-    fidx = rng.choice(len(area), size=cfg.hand_samples, p=area / area.sum())
-    r1, r2 = np.sqrt(rng.random(cfg.hand_samples)), rng.random(cfg.hand_samples)
-    bary = torch.as_tensor(np.stack([1 - r1, r1 * (1 - r2), r1 * r2], -1))
-    fsel = faces[torch.as_tensor(fidx)]
+    fsel, bary = surface_sampler(model, pose, shape, cfg.hand_samples, rng)
 
     def placed():
         V, kp = model.forward(pose, shape)
