@@ -15,7 +15,7 @@ An entry of ``--backends`` may set more of ``sfm``'s settings: ``auto:tracks=off
 without the optical-flow point tracks (so ``--backends auto,auto:tracks=off`` measures what they add).
 
 Run: .venv/bin/python benchmarks/bench_sfm_features.py [--backends sift,xfeat,...] [--sequences ID,...|all]
-     [--no-robovision] [--no-synth] [--data DIR] [--out DIR]
+     [--no-robovision] [--no-synth] [--data DIR] [--out DIR] [--jobs N]
 """
 
 from __future__ import annotations
@@ -26,6 +26,7 @@ import subprocess
 import sys
 import tempfile
 from collections import defaultdict
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -97,7 +98,7 @@ def robovision(backends: list[str], work: Path) -> None:
                   f"{r['peak_mb']:.0f} |", flush=True)
 
 
-def synth(backends: list[str], data: Path, sequences: str, out: Path) -> None:
+def synth(backends: list[str], data: Path, sequences: str, out: Path, jobs: int = 1) -> None:
     from showme.data import open_dataset
 
     if not data.is_dir():
@@ -113,9 +114,13 @@ def synth(backends: list[str], data: Path, sequences: str, out: Path) -> None:
     print("\nbench sequences, sfm alone with the sequences' own masks")
     print("| sequence | backend | ran | registered % | @5cm10deg | rot. err deg | extract s/frame | match s/frame | "
           "tracks s | verify s | mapping s | total s | peak MB |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|")
-    for seq in seqs:
-        for b in backends:
-            r = run_one(seq.path, b, out / seq.seq_id / f"poses_sfm_{b.replace(':', '_')}.json")
+    cells = [(seq, b) for seq in seqs for b in backends]
+    # each cell in its own process; with --jobs N, N of them at a time (each then under the others' load)
+    with ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:
+        futures = [pool.submit(run_one, seq.path, b, out / seq.seq_id / f"poses_sfm_{b.replace(':', '_')}.json")
+                   for seq, b in cells]
+        for (seq, b), future in zip(cells, futures):
+            r = future.result()
             if "error" in r:
                 print(f"| {seq.seq_id} | {b} | error: {r['error']} | | | | | | | | | | |", flush=True)
                 continue
@@ -159,13 +164,15 @@ def main() -> None:
     ap.add_argument("--out", default=str(ROOT / "bench_data" / "sfm_features"))
     ap.add_argument("--no-robovision", action="store_true")
     ap.add_argument("--no-synth", action="store_true")
+    ap.add_argument("--jobs", type=int, default=1, help="bench cells run at a time (each its own process; on 2 "
+                                                         "cores, 2 halves the wall time and slows each cell)")
     args = ap.parse_args()
     backends = args.backends.split(",")
     if not args.no_robovision:
         with tempfile.TemporaryDirectory() as tmp:
             robovision(backends, Path(tmp))
     if not args.no_synth:
-        synth(backends, Path(args.data), args.sequences, Path(args.out))
+        synth(backends, Path(args.data), args.sequences, Path(args.out), args.jobs)
 
 
 if __name__ == "__main__":

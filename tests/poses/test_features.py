@@ -340,3 +340,24 @@ def test_loop_pairs_only_between_frames_whose_orientations_agree():
     assert all(ok[i, j] and j - i > 1 for i, j in pairs) and len(pairs) == int(np.triu(ok, 2).sum())
     ranked = loop_pairs(same, per_frame=3, min_gap=1, allowed=ok, num_words=4)
     assert ranked and all(ok[i, j] for i, j in ranked)
+
+
+def test_contour_erosion_keeps_the_pixels_inside_the_edge_and_not_the_frame_border():
+    """``contour_erode_px``: every pixel kept lies at least that far inside the silhouette's edge, every
+    pixel further inside is kept, and the frame's own border is no contour."""
+    import cv2
+
+    from showme.poses.sfm import eroded_mask
+
+    yy, xx = np.mgrid[:120, :120]
+    disc = ((yy - 60) ** 2 + (xx - 60) ** 2 <= 30 ** 2).astype(np.uint8)
+    assert np.array_equal(eroded_mask(disc, 0), disc)
+    kept = eroded_mask(disc, 6).astype(bool)
+    inside = cv2.distanceTransform(disc, cv2.DIST_L2, 5)  # pixels to the nearest pixel outside the disc
+    assert kept.any() and inside[kept].min() >= 6.0
+    assert kept[inside > 7.5].all()
+    assert abs(kept.sum() / (np.pi * 24 ** 2) - 1.0) < 0.08
+    # a silhouette cut by the frame (the arm leaving the image): eroded from its own edge only
+    half = (xx < 50).astype(np.uint8)
+    kept = eroded_mask(half, 6).astype(bool)
+    assert kept[:, :44].all() and not kept[:, 44:].any()

@@ -79,6 +79,19 @@ REAL_DARK_CONF = {"features": "sift", "masks": "none", "max_num_features": 8192,
 VIDEO_SFM = {"init_min_num_inliers": 50, "abs_pose_min_num_inliers": 15}
 
 
+def eroded_mask(mask: np.ndarray, px: int) -> np.ndarray:
+    """``HxW`` uint8 0/1: the pixels of ``mask`` at least ``px`` pixels inside its edge (a disc of radius
+    ``px`` eroded away; ``px`` 0: the mask as it is). A keypoint on the occluding contour is no fixed point
+    of the surface: it slides over the surface as the object turns (``contour_erode_px``)."""
+    import cv2
+
+    mask = np.asarray(mask, bool).astype(np.uint8)
+    if px <= 0:
+        return mask
+    # the frame's own edge is no contour: OpenCV's default border leaves it alone
+    return cv2.erode(mask, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * px + 1,) * 2))
+
+
 def dilated_mask(mask: np.ndarray, kernel: np.ndarray, grey: np.ndarray | None = None,
                  t: int | None = None) -> np.ndarray:
     """``HxW`` uint8 0/1: ``mask`` dilated by ``kernel``; with ``grey`` (``T x H x W`` uint8 frames) and
@@ -242,6 +255,8 @@ class SfmSettings(MaskSettings):
     max_num_features: int = setting(4096, "features per frame at most")
     peak_threshold: float = setting(0.0033, "SIFT's peak threshold (scaled by each image's contrast)")
     mask_dilate_px: int = setting(7, "dilation of SIFT's masks, pixels (learned backends use the mask itself)")
+    contour_erode_px: int = setting(0, "the mask eroded by this many pixels before the features (then SIFT's "
+                                       "dilation): a keypoint on the occluding contour is no fixed surface point")
     band_filter: bool = setting(False, "the dilation's band keeps only the pixels that move (the still background "
                                  "beside the object is left out; measured: better on the sphere, worse on the "
                                  "texture-poor can)")
@@ -366,6 +381,7 @@ class StructureFromMotion(PoseMethod):
                 track_grey.append(cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY))
                 track_masks.append(None if m is None else m.astype(bool))
             if m is not None:
+                m = eroded_mask(m, c.contour_erode_px)
                 m = dilated_mask(m, kernel, grey, i if band_filter else None) * np.uint8(255)
                 cv2.imwrite(str(mask_dir / f"{name}.png"), m)
             factors.append(contrast_factor(texture_strength(rgb, None if m is None else m > 0))
