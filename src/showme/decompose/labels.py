@@ -4,7 +4,8 @@ Three cues, each a log-odds of "hand" per vertex, summed with weights, then smoo
 graph cut (:func:`showme.decompose.graph_cut.min_cut_labels`):
 
 - **geometry**: the distance to the fitted hand's surface: a vertex within ``hand_margin_m`` is the
-  hand, one beyond it the object (a logistic of width ``margin_width_m``);
+  hand, one beyond it the object (a logistic of width ``margin_width_m``); the pipeline widens the
+  margin for the vertices that no view sees when the masks decide the others;
 - **label masks**, where the sequence has them (SHOWMe-layout masks with 1 hand, 2 object, 3 arm): the
   share of the views that see a vertex and call it hand (or arm) rather than object;
 - **colour**: the frame colours projected on the vertices (:func:`showme.geometry.vertex_views.vertex_means`),
@@ -54,10 +55,11 @@ class LabelConfig:
     max_geometry_odds: float = 2.0
 
 
-def geometry_odds(distance_m: np.ndarray, cfg: LabelConfig) -> np.ndarray:
-    """Log-odds of "hand" from each vertex's distance (m) to the fitted hand surface."""
-    return np.clip((cfg.hand_margin_m - distance_m) / cfg.margin_width_m, -cfg.max_geometry_odds,
-                   cfg.max_geometry_odds)
+def geometry_odds(distance_m: np.ndarray, cfg: LabelConfig, margin_m: np.ndarray | float | None = None) -> np.ndarray:
+    """Log-odds of "hand" from each vertex's distance (m) to the fitted hand surface; ``margin_m`` (``V`` or
+    one value, m) replaces ``cfg.hand_margin_m`` as the boundary."""
+    margin = cfg.hand_margin_m if margin_m is None else np.asarray(margin_m, float)
+    return np.clip((margin - distance_m) / cfg.margin_width_m, -cfg.max_geometry_odds, cfg.max_geometry_odds)
 
 
 def mask_odds(votes: np.ndarray, weights: np.ndarray, cfg: LabelConfig) -> np.ndarray:

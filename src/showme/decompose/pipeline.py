@@ -56,6 +56,8 @@ class DecomposeSettings(MaskSettings):
     reproj_weight: float = setting(0.05, "weight of the 2-D keypoints' reprojection in the surface fit")
     penetration_weight: float = setting(10.0, "weight of the hand's penetration into the object part")
     hand_margin_m: float = setting(0.004, "vertices nearer the fitted hand than this are the hand's, m")
+    unseen_hand_margin_m: float = setting(0.016, "the same for the vertices no view sees, where the sequence has "
+                                                 "label masks (they decide the others), m")
     label_views: int = setting(24, "frames whose colours and masks vote on the labels")
     mask_weight: float = setting(1.5, "weight of the label masks' votes (where the sequence has them)")
     colour_weight: float = setting(0.7, "weight of the colour cue")
@@ -243,7 +245,10 @@ def decompose(seq: Sequence, mesh_path: str | Path, poses_path: str | Path, out:
     hand_V, _ = placed_hand(model, params, mirror=left)
     hand_pts, _ = sample_triangles(hand_V, np.asarray(model.faces), 60_000, seed=conf.seed + 1)
     dist, _ = cKDTree(hand_pts).query(V, workers=1)
-    odds = {"geometry": geometry_odds(dist, lcfg)}
+    # with label masks, the masks decide the vertices they see and the geometry the unseen ones (the palm
+    # against the object, which the fit misses by a centimetre where the detector is off): wider there
+    margin = np.where(seen, lcfg.hand_margin_m, conf.unseen_hand_margin_m) if mask_frames else lcfg.hand_margin_m
+    odds = {"geometry": geometry_odds(dist, lcfg, margin)}
     if mask_frames:
         not_object = np.stack([votes[:, 0] + votes[:, 2], votes[:, 1]], axis=1)
         odds["mask"] = mask_odds(not_object, seen_w, lcfg)
@@ -310,7 +315,8 @@ def decompose(seq: Sequence, mesh_path: str | Path, poses_path: str | Path, out:
         "frames_with_keypoints": len(frames), "frames_posed": num_posed, "keypoint_rmse_mm": round(kp_rmse * 1e3, 2),
         "hand_fit": fit1, "hand_refit": fit2,
         "labels": {"hand_vertices": int(is_hand.sum()), "object_vertices": int((~is_hand).sum()),
-                   "cues": sorted(odds), "mask_frames": mask_frames, "views": len(views)},
+                   "cues": sorted(odds), "mask_frames": mask_frames, "views": len(views),
+                   "unseen_vertices": int((~seen).sum()) if mask_frames else None},
         "object": fill_info, "fingers_in_contact": fingers_in_contact(contacts),
         "outputs": dict(OUTPUTS), "timings": {**timings, "total_s": round(time.perf_counter() - t_start, 2)},
     }
