@@ -5,6 +5,8 @@
   little (``band_filter``: the dilation's band keeps only its pixels that move); with masks from the static-background model (``static_filter: auto``; ``true`` forces it),
   only the mask pixels that move are kept (:mod:`showme.masks.moving`): static background inside an
   estimated mask would pull the poses towards the camera's own (null) motion;
+  ``contour_erode_px`` erodes the masks first (off by default): a keypoint on the occluding contour is
+  no fixed point of the surface (measured in docs/benchmarks.md);
 - COLMAP runs on one thread (``num_threads: 1``): with several, its RANSAC and mapper change their
   models from run to run, by up to 30-48 points of relative pose quality under ``hybrid-rgb`` on the
   bench (docs/benchmarks.md); on one, two runs give the same poses;
