@@ -117,7 +117,9 @@ def synth(backends: list[str], data: Path, sequences: str, out: Path, jobs: int 
     cells = [(seq, b) for seq in seqs for b in backends]
     # each cell in its own process; with --jobs N, N of them at a time (each then under the others' load)
     with ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:
-        futures = [pool.submit(run_one, seq.path, b, out / seq.seq_id / f"poses_sfm_{b.replace(':', '_')}.json")
+        # each backend in its own folder: sfm's work folder (images, masks, database) sits beside the poses
+        # file, and two cells of one sequence running at once must not share it
+        futures = [pool.submit(run_one, seq.path, b, out / seq.seq_id / b.replace(':', '_') / "poses_sfm.json")
                    for seq, b in cells]
         for (seq, b), future in zip(cells, futures):
             r = future.result()
