@@ -37,8 +37,8 @@ def test_decompose_labels_the_object_and_writes_what_it_says(hand_seq, tmp_path)
     res = evaluate_decomposition(hand_seq, out)
     print("labels", res["labels"], "object F@5mm", res["object"]["fscore_5mm"], "hand",
           res["hand"]["mean_vertex_error_mm"])
-    # measured 2026-12-21: IoU 0.95 (0.67 with the 4 mm margin of the sequences without label masks: the
-    # palm against the cube, which no view sees, went to the object; the bar is 0.8), object F@5mm
+    # measured 2026-12-21: IoU 0.95 (0.67 before unseen_hand_margin_m, with one 4 mm margin for every
+    # vertex: the palm against the cube, which no view sees, went to the object; the bar is 0.8), object F@5mm
     # 100 against 51 for the fused mesh, hand 10.3 mm against 15.3 mm from the keypoints alone
     assert res["labels"]["object_iou"] >= 0.85
     assert res["object"]["fscore_5mm"] > res["fused_as_object"]["fscore_5mm"] + 30
