@@ -3,7 +3,8 @@ import pytest
 import torch
 
 from showme.errors import ShowmeError
-from showme.recon.silhouettes import SilhouetteStack, signed_distance_image
+from showme.masks.distance import signed_distance_image
+from showme.recon.silhouettes import SilhouetteStack
 from showme.recon.vh import VisualHull, hull_values
 from showme.recon.views import View, ViewSet
 

@@ -300,7 +300,7 @@ def refine_poses(mesh, vox: VoxelScan, frames: list[str], poses: dict, images, m
     Frames without a pose or a mask are passed through unchanged."""
     import torch
 
-    from showme.recon.device import torch_device
+    from showme.device import torch_device
 
     cfg = cfg or RefineConfig()
     t_start = time.time()

@@ -97,6 +97,12 @@ def poses_file_summary(path: str | Path) -> dict:
         out["pairing"] = pf.info.get("pairing")
     elif pf.info.get("sfm_features"):  # hybrid: the features of the SfM run inside it
         out["features"] = pf.info["sfm_features"]
+    check = pf.info.get("silhouette_check")
+    if check and "frames_checked" in check:  # hybrid's check of its SfM frames against the masks' hull
+        models = check.get("models_dropped") or []
+        left = check.get("frames_dropped", 0) + sum(m["frames"] for m in models)
+        out["silhouette_check"] = (f"{left} of {check['frames_checked']} SfM frames left out"
+                                   + (f" ({len(models)} model(s) whole)" if models else ""))
     return out
 
 
@@ -109,6 +115,8 @@ def format_poses_file_summary(s: dict) -> str:
         line += f", masks {s['mask_source']}"
     if s.get("pairing"):
         line += f", pairing {s['pairing']}"
+    if s.get("silhouette_check"):
+        line += f", silhouette check: {s['silhouette_check']}"
     return line
 
 

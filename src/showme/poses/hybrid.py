@@ -27,13 +27,18 @@ Without depth (the RGB-only route, the paper's setting):
    is dropped. The largest model is the backbone and kept even when the hand cannot place it (the
    result then has no metric scale), unless its rotations disagree with the hand's by more than
    ``max_backbone_rot_deg``: a wrong model (a symmetric object's sides folded together). This is
-   what puts the pieces of a broken SfM run into one frame, with metric scale.
+   what puts the pieces of a broken SfM run into one frame, with metric scale. Then the silhouette
+   check (``silhouette_check``, :mod:`showme.poses.silhouette`): a model whose frames' mask rays miss
+   the visual hull of its other frames too often (``max_model_miss``, median share) is dropped, and
+   each frame that does (``max_frame_miss``): the hand does not see a wrong model whose frames it
+   missed, the silhouettes of the hand and object do.
 3. Each frame takes the pose of the largest model that registers it. In the gaps between SfM frames
    the hand's motion is used, anchored at both ends: with ``E = T_sfm T_hand^-1`` at the last SfM
    frame before and the first after, the frame's pose is ``interp(E_before, E_after) T_hand``.
    Frames with neither come from the smoother's interpolation.
 4. A light robust smoothing (the ``hand-smooth`` smoother, ``sigma`` frames) over the result removes
-   the jumps where the sources meet.
+   the jumps where the sources meet; ``silhouette_refine`` (off) then corrects every pose for
+   silhouette coherence (:func:`showme.poses.silhouette.refine_by_coherence`).
 5. Optionally, the joint refinement (``ba_sources``, below): one bundle adjustment over every
    frame's pose, the placed
    models' 3-D points (their SfM observations), the 21 hand keypoints as points fixed in the object
@@ -71,6 +76,7 @@ from showme.poses.depth_odometry import OdometryConfig, depth_odometry, load_odo
 from showme.masks import MaskSettings, MaskSource
 from showme.poses.joint_ba import JointBAConfig, Observations, joint_bundle_adjust
 from showme.poses.sfm import VIDEO_SFM, SfmSettings, load_tracks
+from showme.poses.silhouette import SilhouetteConfig, miss_shares, refine_by_coherence
 from showme.poses.smoothing import smooth_poses
 from showme.settings import setting
 
@@ -189,6 +195,18 @@ class HybridSettings(MaskSettings):
         "auto", "observations of the refinement (auto: odometry with depth, none without)")
     rgb_cues: Literal["auto", "always"] = setting("auto", "run SfM and the hand also when the odometry needs "
                                                           "no filling (always)")
+    silhouette_check: Literal["auto", "off"] = setting(
+        "auto", "the RGB-only route checks SfM's frames against the masks' visual hull (auto: when the frames "
+        "have masks) and drops the models and frames that disagree")
+    max_model_miss: float = setting(0.2, "an SfM model is dropped when its frames' mask rays miss its other frames' "
+                                         "hull this often (median share; on the bench 0-0.17 for the models kept, "
+                                         "0.98 for the sphere's model of the still background)")
+    max_frame_miss: float = setting(0.2, "an SfM frame is dropped when its mask rays miss its model's hull this "
+                                         "often (share; right frames at most 0.19 on the bench)")
+    silhouette_refine: bool = setting(False, "refine every frame's pose for silhouette coherence after the "
+                                             "smoothing (RGB-only route; off: on the bench it made the silhouettes "
+                                             "agree with wrong poses, docs/poses.md)")
+    silhouette: dict = setting({}, "settings of the silhouette check and refinement (SilhouetteConfig)")
 
     def check(self) -> None:
         from dataclasses import fields as dc_fields
@@ -199,7 +217,7 @@ class HybridSettings(MaskSettings):
             self.fail("sfm", f"a dict of sfm settings ({', '.join(unknown)} is not one)",
                       "see `showme methods sfm`")
         SfmSettings.from_dict(self.sfm)
-        for key, cfg in (("odometry", OdometryConfig), ("ba", JointBAConfig)):
+        for key, cfg in (("odometry", OdometryConfig), ("ba", JointBAConfig), ("silhouette", SilhouetteConfig)):
             known = {f.name for f in dc_fields(cfg)}
             unknown = sorted(set(getattr(self, key)) - known)
             if unknown:
@@ -278,6 +296,15 @@ class Hybrid(PoseMethod):
             depth_scales = [None] * len(depth_scales)
         placed, used, sims, metric, dropped = self._place_models(models, reference, centres, depth_scales,
                                                                  backbone_free=odo is None)
+        check = None
+        if odo is None and c.silhouette_check == "auto" and placed:
+            owner = {}
+            for u in used:
+                for f in models[u["model"]]:
+                    owner.setdefault(f, u["model"])
+            placed, check = self._silhouette_check(seq, placed, owner)
+            for k in check.get("models_dropped", []):
+                sims.pop(k["model"], None)
         if odo is not None:
             # the odometry is the backbone; SfM and then the hand (both placed in its frame) fill its gaps
             out = {f: odo.track.get(f) for f in frames}
@@ -292,6 +319,13 @@ class Hybrid(PoseMethod):
             n_gap = self._fill_gaps(out, hand, frames)
         smoothed, n_out = smooth_poses(out, frames, sigma=c.sigma_frames, window=5, outlier_deg=30.0,
                                        outlier_m=0.1)
+        refined = None
+        if odo is None and c.silhouette_refine and all(smoothed.get(f) is not None for f in frames):
+            masks = self._masks(seq, frames)
+            P, refined = refine_by_coherence(np.stack([smoothed[f] for f in frames]),
+                                             np.stack([seq.intrinsics(f).K for f in frames]), masks,
+                                             SilhouetteConfig(**c.silhouette))
+            smoothed = {f: P[i] for i, f in enumerate(frames)}
         logger.info("%s [hybrid]: %s, %d SfM model(s) placed (%d frames from SfM), %d frames from the hand, "
                     "%d outliers", seq.seq_id, "RGB-D odometry backbone" if odo is not None else "SfM backbone",
                     len(used), n_sfm, n_gap, n_out)
@@ -299,7 +333,8 @@ class Hybrid(PoseMethod):
                 "models_dropped": dropped,
                 "sfm_frames": n_sfm, "hand_frames": n_gap, "sfm_model_sizes": sfm_info.get("model_sizes", []),
                 "sfm_failure": sfm_info.get("failure"), "sfm_features": features_label(sfm_info) if "features" in sfm_info else None,
-                "outliers_rejected": n_out, "rgb_cues_run": rgb_cues,
+                "outliers_rejected": n_out, "rgb_cues_run": rgb_cues, "silhouette_check": check,
+                "silhouette_refine": refined,
                 "odometry": None if odo is None else odo.info}
         if sources and metric and all(smoothed.get(f) is not None for f in frames):
             tracks_file = sfm_info.get("tracks_file")
@@ -356,6 +391,44 @@ class Hybrid(PoseMethod):
             for f, T in aligned.items():
                 placed.setdefault(f, T)
         return placed, used, sims, metric, dropped
+
+    def _masks(self, seq: Sequence, frames: list[str]) -> list:
+        src = MaskSource(seq, self.conf.masks, self.conf.sleeve_rgb)
+        return [src(f) for f in frames]
+
+    def _silhouette_check(self, seq: Sequence, placed: dict, owner: dict) -> tuple[dict, dict]:
+        """``placed`` without the SfM models and frames whose masks disagree with the visual hull of the
+        model's other frames (:func:`showme.poses.silhouette.miss_shares`; a model's own frames, since the
+        models' placements by the hand differ by centimetres): a model is dropped when the median share
+        of its frames' mask rays that miss the hull is over ``max_model_miss``, a frame when its share
+        is over ``max_frame_miss``; models with fewer than ``min_frames`` masked frames are not checked.
+        Returns the frames kept and what was checked and dropped."""
+        c = self.conf
+        cfg = SilhouetteConfig(**c.silhouette)
+        frames = [f for f in seq.frame_ids if f in placed]
+        masks = dict(zip(frames, self._masks(seq, frames)))
+        models_dropped, frames_dropped, checked, medians = [], [], 0, {}
+        for k in sorted({owner.get(f) for f in frames} - {None}):
+            fs = [f for f in frames if owner.get(f) == k]
+            miss = miss_shares(np.stack([placed[f] for f in fs]), np.stack([seq.intrinsics(f).K for f in fs]),
+                               [masks[f] for f in fs], cfg)
+            ok = np.isfinite(miss)
+            if not ok.any():
+                continue
+            checked += int(ok.sum())
+            medians[int(k)] = float(np.median(miss[ok]))
+            if medians[int(k)] > c.max_model_miss:
+                models_dropped.append({"model": int(k), "frames": len(fs), "median_miss": medians[int(k)]})
+                frames_dropped += fs
+                continue
+            frames_dropped += [f for f, m in zip(fs, miss) if np.isfinite(m) and m > c.max_frame_miss]
+        gone = set(frames_dropped)
+        if gone:
+            logger.warning("%s [hybrid]: the silhouettes disagree with %d SfM model(s) and %d frame(s) in all: "
+                           "left out", seq.seq_id, len(models_dropped), len(gone))
+        return {f: T for f, T in placed.items() if f not in gone}, {
+            "frames_checked": checked, "median_miss_by_model": medians, "models_dropped": models_dropped,
+            "frames_dropped": len(gone) - sum(d["frames"] for d in models_dropped)}
 
     @staticmethod
     def _hand_in(reference: dict, hand: dict) -> dict:

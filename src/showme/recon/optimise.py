@@ -143,7 +143,7 @@ class GridSurfaceMethod(ReconMethod):
     def setup(self, views: ViewSet):
         import torch
 
-        from showme.recon.device import torch_device
+        from showme.device import torch_device
 
         self.device = torch_device(self.stage.device)
         torch.manual_seed(self.stage.seed)

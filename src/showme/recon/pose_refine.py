@@ -1,13 +1,10 @@
 """Corrections of the camera poses, optimised jointly with the surface (BARF-style).
 
-A view's pose becomes ``cam_from_obj * C(xi)``, where ``C`` rotates by
-``xi[:3]`` (rotation vector) about the object's centre ``c`` and then shifts
-by ``xi[3:] * scale`` (object frame; ``scale`` is the object's size so both
-parts are of the same order), starting at zero. Rotating about the object
-rather than the camera keeps the two parts from trading off. The shared
-gauge (moving every camera and the surface together) is removed after every
-step (the views' mean correction is subtracted), and a small quadratic prior
-pulls every correction towards zero.
+A view's pose becomes ``cam_from_obj * C(xi)`` (:mod:`showme.geometry.corrections`:
+a rotation about the object's centre, then a shift in object sizes), starting
+at zero. The shared gauge (moving every camera and the surface together) is
+removed after every step (the views' mean correction is subtracted), and a
+small quadratic prior pulls every correction towards zero.
 
 Two parametrisations:
 
@@ -104,16 +101,12 @@ class PoseCorrections:
 
     def rotation_translation(self, idx):
         """``(R, t)`` of views ``idx`` (``Mx3x3``, ``Mx3``), differentiable in the corrections."""
-        import roma
+        from showme.geometry.corrections import corrected_poses
 
         R0, t0 = self.base[idx, :3, :3], self.base[idx, :3, 3]
         if not self.enabled:
             return R0, t0
-        xi = self.corrections(idx)
-        dR = roma.rotvec_to_rotmat(xi[:, :3])
-        c = self.centre[None, :, None]
-        shift = (c - dR @ c)[..., 0] + xi[:, 3:] * self.scale  # object frame
-        return R0 @ dR, (R0 @ shift[..., None])[..., 0] + t0
+        return corrected_poses(R0, t0, self.corrections(idx), self.centre, self.scale)
 
     def prior(self, idx):
         """Mean squared correction (radians and object sizes): of the views ``idx`` (those of a batch) for

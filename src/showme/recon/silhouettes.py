@@ -9,29 +9,9 @@ visual hull and the initialisation of the optimised methods read it.
 from __future__ import annotations
 
 import numpy as np
-from scipy.ndimage import distance_transform_edt
 
+from showme.masks.distance import signed_distance_image
 from showme.recon.views import View
-
-
-def signed_distance_image(mask: np.ndarray, margin: int = 48) -> np.ndarray:
-    """``HxW`` float32 signed distance to the silhouette boundary, pixels (> 0 inside ``mask``).
-
-    Computed exactly within ``margin`` pixels of the silhouette's bounding box;
-    farther pixels get ``-margin`` (far outside: only the sign matters there).
-    """
-    mask = np.asarray(mask, dtype=bool)
-    out = np.full(mask.shape, -float(margin), dtype=np.float32)
-    rows, cols = np.flatnonzero(mask.any(1)), np.flatnonzero(mask.any(0))
-    if len(rows) == 0:
-        return out
-    r0, r1 = max(rows[0] - margin, 0), min(rows[-1] + margin + 1, mask.shape[0])
-    c0, c1 = max(cols[0] - margin, 0), min(cols[-1] + margin + 1, mask.shape[1])
-    m = mask[r0:r1, c0:c1]
-    inside = distance_transform_edt(m)
-    outside = distance_transform_edt(~m)
-    out[r0:r1, c0:c1] = np.maximum(np.where(m, inside - 0.5, -(outside - 0.5)), -float(margin))
-    return out
 
 
 class SilhouetteStack:
@@ -44,7 +24,7 @@ class SilhouetteStack:
     def __init__(self, views: list[View], device=None):
         import torch
 
-        from showme.recon.device import torch_device
+        from showme.device import torch_device
 
         self.device = device or torch_device()
         sizes = {v.size for v in views}

@@ -145,7 +145,7 @@ class VisualHull(ReconMethod):
         return alpha, beta
 
     def field(self, views: ViewSet, stack: SilhouetteStack | None = None) -> HullField:
-        from showme.recon.device import torch_device
+        from showme.device import torch_device
 
         stack = stack or SilhouetteStack(views.views, torch_device(self.conf.device))
         alpha, beta = self.thresholds(len(views))

@@ -1,4 +1,4 @@
-"""The torch device stage 2 runs on: the GPU when torch sees one, else the CPU."""
+"""The torch device a computation runs on: the GPU when torch sees one, else the CPU."""
 
 from __future__ import annotations
 
