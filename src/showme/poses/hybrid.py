@@ -200,7 +200,7 @@ class HybridSettings(MaskSettings):
         "have masks) and drops the models and frames that disagree")
     max_model_miss: float = setting(0.2, "an SfM model is dropped when its frames' mask rays miss its other frames' "
                                          "hull this often (median share; on the bench 0-0.17 for the models kept, "
-                                         "0.98 for the sphere's model of the still background)")
+                                         "0.98 for the one dropped, a 13-frame model of the sphere)")
     max_frame_miss: float = setting(0.2, "an SfM frame is dropped when its mask rays miss its model's hull this "
                                          "often (share; right frames at most 0.19 on the bench)")
     silhouette_refine: bool = setting(False, "refine every frame's pose for silhouette coherence after the "
