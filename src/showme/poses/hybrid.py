@@ -305,6 +305,8 @@ class Hybrid(PoseMethod):
             placed, check = self._silhouette_check(seq, placed, owner)
             for k in check.get("models_dropped", []):
                 sims.pop(k["model"], None)
+                if k["model"] == 0 and not metric:  # the unplaced backbone gone: the hand's metric frame is left
+                    metric = True
         if odo is not None:
             # the odometry is the backbone; SfM and then the hand (both placed in its frame) fill its gaps
             out = {f: odo.track.get(f) for f in frames}
