@@ -77,3 +77,10 @@ def depth_to_points(depth: np.ndarray, K: np.ndarray, mask: np.ndarray | None = 
         valid &= np.asarray(mask, dtype=bool)
     v, u = np.nonzero(valid)
     return backproject(K, np.stack([u, v], axis=-1), depth[v, u])
+
+
+def nearest_point_equations(origins: np.ndarray, directions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(A, b)`` (``3x3``, ``3``) of the least-squares point nearest to the lines through ``origins``
+    (``Nx3``) along unit ``directions`` (``Nx3``): the point solves ``A x = b``."""
+    P = np.eye(3)[None] - np.einsum("ni,nj->nij", directions, directions)
+    return P.sum(0), np.einsum("nij,nj->i", P, origins)

@@ -83,7 +83,7 @@ class Frames:
         H, W = masks[0].shape
         f = max(1, int(math.ceil(max(H, W) / max_side)))
         h, w = H // f, W // f
-        self.height, self.width, self.device = h, w, device
+        self.device = device
         small = [m[:h * f, :w * f].reshape(h, f, w, f).mean(axis=(1, 3)) >= 0.5 for m in masks]
         sdt = np.stack([signed_distance_image(m, margin=64) for m in small])
         self.sdt = torch.from_numpy(sdt)[:, None].to(device)  # F,1,h,w
@@ -94,41 +94,34 @@ class Frames:
         self.Kinv = torch.linalg.inv(self.K)
         self.inside = [np.argwhere(m)[:, ::-1].astype(np.float32) for m in small]  # (u, v)
 
-    def __len__(self) -> int:
-        return len(self.inside)
-
     def distances(self, views, R, t, X):
         """Signed distances (``len(views) x N``, pixels) of points ``X`` (``Nx3``, object frame) in
         frames ``views`` with poses ``R`` / ``t`` (``Vx3x3``, ``Vx3``); behind a camera counts as inside."""
         import torch
-        import torch.nn.functional as F
 
-        Xc = torch.einsum("vij,nj->vni", R, X) + t[:, None]
-        z = Xc[..., 2]
-        zs = z.clamp_min(1e-6)
-        K = self.K[views]
-        u = K[:, None, 0, 0] * Xc[..., 0] / zs + K[:, None, 0, 2]
-        v = K[:, None, 1, 1] * Xc[..., 1] / zs + K[:, None, 1, 2]
-        grid = torch.stack([(u + 0.5) / self.width * 2 - 1, (v + 0.5) / self.height * 2 - 1], dim=-1)[:, None]
-        d = F.grid_sample(self.sdt[views], grid, mode="bilinear", padding_mode="border", align_corners=False)[:, 0, 0]
+        from showme.masks.distance import sample_at_projections
+
+        d, z, _ = sample_at_projections(self.sdt[views], self.K[views], R, t, X)
         return torch.where(z > 1e-6, d, torch.full_like(d, 64.0))
 
 
 def object_extent(poses: np.ndarray, Ks: np.ndarray, masks: list[np.ndarray]) -> tuple[np.ndarray, float]:
     """The hand-object's centre (object frame, m: the point nearest to the rays through the masks'
-    centroids, with a small pull towards the object origin's median depth on the cameras' mean axis) and radius (m: the masks' 95th-percentile pixel distance from their centroid at the
-    centre's depth, median over frames, times 1.25)."""
-    A, b, rays = np.zeros((3, 3)), np.zeros(3), []
+    centroids, with a small pull towards the object origin's median depth on the cameras' mean axis)
+    and radius (m: the masks' 95th-percentile pixel distance from their centroid at the centre's
+    depth, median over frames, times 1.25)."""
+    from showme.geometry.camera import nearest_point_equations
+
+    origins, dirs, rays = [], [], []
     for T, K, m in zip(poses, Ks, masks):
         uv = np.argwhere(m)[:, ::-1].astype(float)
         c = uv.mean(0)
         R, t = T[:3, :3], T[:3, 3]
         d = R.T @ np.linalg.solve(K, [c[0], c[1], 1.0])
-        d /= np.linalg.norm(d)
-        P = np.eye(3) - np.outer(d, d)
-        A += P
-        b += P @ (-R.T @ t)
+        origins.append(-R.T @ t)
+        dirs.append(d / np.linalg.norm(d))
         rays.append((uv, c, K))
+    A, b = nearest_point_equations(np.array(origins), np.array(dirs))
     # a small pull towards the point at the object origin's median depth on the mean ray, so that
     # cameras without baseline (a model of the still background) still get a centre
     o = -np.einsum("nji,nj->ni", poses[:, :3, :3], poses[:, :3, 3])

@@ -11,25 +11,23 @@ from __future__ import annotations
 import numpy as np
 
 from showme.errors import ShowmeError
+from showme.geometry.camera import nearest_point_equations
 from showme.recon.views import View
 
 
 def centroid_rays_box(views: list[View], margin: float = 1.6) -> tuple[np.ndarray, np.ndarray]:
     """``(lo, hi)`` (3-vectors, units of the poses) of a cube that holds every silhouette's back-projection."""
-    A = np.zeros((3, 3))
-    b = np.zeros(3)
-    rays = []
+    origins, dirs, rays = [], [], []
     for v in views:
         vv, uu = np.nonzero(v.mask)
         R, t = v.cam_from_obj[:3, :3], v.cam_from_obj[:3, 3]
         C = -R.T @ t
         d = R.T @ np.linalg.solve(v.K, np.array([uu.mean(), vv.mean(), 1.0]))
-        d /= np.linalg.norm(d)
-        P = np.eye(3) - np.outer(d, d)
-        A += P
-        b += P @ C
+        origins.append(C)
+        dirs.append(d / np.linalg.norm(d))
         radius_px = 0.5 * np.hypot(np.ptp(uu) + 1, np.ptp(vv) + 1)
         rays.append((C, radius_px / (0.5 * (v.K[0, 0] + v.K[1, 1]))))
+    A, b = nearest_point_equations(np.array(origins), np.array(dirs))
     if np.linalg.cond(A) > 1e8:
         raise ShowmeError("the posed views look along one line, so the object cannot be located", None,
                           "give frames with different poses (all poses are identical or collinear)")

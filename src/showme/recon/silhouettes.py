@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from showme.masks.distance import signed_distance_image
+from showme.masks.distance import sample_at_projections, signed_distance_image
 from showme.recon.views import View
 
 
@@ -46,22 +46,12 @@ class SilhouetteStack:
     def distances(self, points, chunk: int = 32768):
         """``Mx3`` points (object frame; numpy or torch) -> ``VxM`` float32 signed distances, metres."""
         import torch
-        import torch.nn.functional as F
 
         X = torch.as_tensor(points, dtype=torch.float32, device=self.device)
         out = []
         for s in range(0, X.shape[0], chunk):
-            x = X[s:s + chunk]
-            Xc = torch.einsum("vij,mj->vmi", self.R, x) + self.t[:, None]  # V,M,3
-            z = Xc[..., 2]
-            zs = z.clamp_min(1e-9)
-            u = self.K[:, None, 0, 0] * Xc[..., 0] / zs + self.K[:, None, 0, 2]
-            v = self.K[:, None, 1, 1] * Xc[..., 1] / zs + self.K[:, None, 1, 2]
-            gx = (u + 0.5) / self.width * 2 - 1
-            gy = (v + 0.5) / self.height * 2 - 1
-            grid = torch.stack([gx, gy], dim=-1)[:, None]  # V,1,M,2
-            d = F.grid_sample(self.sdt, grid, mode="bilinear", padding_mode="border", align_corners=False)[:, 0, 0]
-            seen = (z > 1e-6) & (gx.abs() <= 1) & (gy.abs() <= 1)
-            d = d * zs / self.focal[:, None]
+            d, z, in_image = sample_at_projections(self.sdt, self.K, self.R, self.t, X[s:s + chunk])
+            seen = (z > 1e-6) & in_image
+            d = d * z.clamp_min(1e-9) / self.focal[:, None]
             out.append(torch.where(seen, d, torch.full_like(d, float("inf"))))
         return torch.cat(out, dim=1)
