@@ -10,6 +10,7 @@ from showme.data import open_sequence
 from showme.evaluate.rigid import evaluate_rigid
 from showme.poses.hybrid import fit_sphere
 from showme.poses.run import estimate_poses
+from showme.run.focal import choose_focal
 
 
 @pytest.fixture(scope="module")
@@ -38,6 +39,21 @@ def test_sfm_gives_the_same_poses_on_every_run(sfm_result, hand_seq, tmp_path):
         assert (T is None) == (again.poses[f] is None), f
         if T is not None:
             assert np.array_equal(np.asarray(T), np.asarray(again.poses[f])), f
+
+
+def test_sfm_with_the_focal_length_free_reports_its_deviation(sfm_result, hand_seq, tmp_path):
+    """``refine_focal`` (showme run's intrinsics stage): each model's cameras get the standard deviations of
+    their focal lengths from the bundle adjustment; with the intrinsics held there are none."""
+    assert all(s is None for s in sfm_result[0].info["focal_std"])
+    pf, _ = estimate_poses(hand_seq, "sfm", tmp_path / "p.json", {"refine_focal": True})
+    fx, fy = pf.info["cameras"][0][0][:2]
+    sx, sy = pf.info["focal_std"][0][0]
+    true_f = open_sequence(hand_seq).intrinsics().fx
+    # measured (2026-12-22): 558.6 / 558.0 px +- 37.6 / 38.2 against the true 449.9 px: 2.9 deviations off
+    assert 0 < sx < 0.2 * fx and 0 < sy < 0.2 * fy
+    assert abs(fx - true_f) < 4 * sx and abs(fy - true_f) < 4 * sy
+    # so weakly constrained that showme run would keep its default focal length
+    assert not choose_focal(true_f, fx, fy, (sx, sy)).from_sfm
 
 
 def test_sfm_failure_is_a_result(hand_seq, tmp_path):

@@ -12,16 +12,21 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from showme.data.meshes import Geometry, load_geometry
 from showme.errors import ShowmeError
 from showme.evaluate.registration import global_registration, icp
+from showme.geometry.clouds import surface_tree
 from showme.geometry.sampling import sample_triangles, subsample_points
 from showme.geometry.transforms import transform_points
 
 ALIGN_MODES = ("none", "poses", "icp")
-ICP_SUBSET = 15_000  # samples ICP iterates on before its final full-resolution steps
+# Open3D's ICP gathers every target point within its pair distance, so its time grows with the target's
+# density: it converges on a subset of the prediction's samples against a subset of the GT's, then
+# takes its final steps from a larger subset of the prediction against all GT samples.
+ICP_SUBSET = 15_000  # prediction samples ICP converges on
+ICP_TARGET_SUBSET = 50_000  # GT samples it converges against
+ICP_POLISH_SUBSET = 50_000  # prediction samples of the final steps
 
 
 @dataclass
@@ -119,7 +124,7 @@ def evaluate_reconstruction(
 
     P, Pn = surface_samples(pred, config.samples, config.seed)
     G, Gn = surface_samples(gt_geom, config.samples, config.seed + 1)
-    gt_tree = cKDTree(G)
+    gt_tree = surface_tree(G)
 
     if config.align == "none":
         M = np.eye(4)
@@ -128,10 +133,11 @@ def evaluate_reconstruction(
     else:
         M = (global_registration(P, G, with_scale=config.icp_scale, seed=config.seed) if transform is None
              else np.asarray(transform, dtype=np.float64))
-        # converge on a seeded subset of the samples, then polish with all of them
         sub, _ = subsample_points(P, None, ICP_SUBSET, seed=config.seed)
-        M, _ = icp(sub, G, M, with_scale=config.icp_scale, dst_tree=gt_tree)
-        M, _ = icp(P, G, M, with_scale=config.icp_scale, dst_tree=gt_tree, iterations=3)
+        target, _ = subsample_points(G, None, ICP_TARGET_SUBSET, seed=config.seed + 1)
+        M, _ = icp(sub, target, M, with_scale=config.icp_scale)
+        polish, _ = subsample_points(P, None, ICP_POLISH_SUBSET, seed=config.seed)
+        M, _ = icp(polish, G, M, with_scale=config.icp_scale, dst_tree=gt_tree, iterations=3)
     if not np.allclose(M, np.eye(4)):
         P = transform_points(M, P)
         if Pn is not None:
@@ -149,7 +155,7 @@ def evaluate_reconstruction(
         return out
 
     d_acc, j_acc = gt_tree.query(P, workers=-1)
-    d_comp, j_comp = cKDTree(P).query(G, workers=-1)
+    d_comp, j_comp = surface_tree(P).query(G, workers=-1)
 
     def ratio(d, t_mm):
         return float(np.mean(d < t_mm * 1e-3) * 100.0)

@@ -9,6 +9,7 @@ import itertools
 import numpy as np
 from scipy.spatial import cKDTree
 
+from showme.geometry.clouds import surface_tree
 from showme.geometry.transforms import make_sim3, transform_points
 
 
@@ -33,7 +34,7 @@ def icp(
     from showme.geometry.registration import icp_point_to_point, point_cloud
 
     M = np.eye(4) if init is None else np.asarray(init, dtype=np.float64).copy()
-    tree = dst_tree if dst_tree is not None else cKDTree(dst)
+    tree = dst_tree if dst_tree is not None else surface_tree(dst)
     target = point_cloud(dst)
     rounds = max(1, min(rounds, iterations))
     for _ in range(rounds):
@@ -81,7 +82,7 @@ def global_registration(
     scale = 1.0
     if with_scale:
         scale = float(np.sqrt(((D - md) ** 2).sum(1).mean() / max(((S - ms) ** 2).sum(1).mean(), 1e-30)))
-    tree = cKDTree(D)
+    tree = surface_tree(D)
     best, best_rms = np.eye(4), np.inf
     for P in _proper_axis_rotations():
         R = Vd.T @ P @ Vs

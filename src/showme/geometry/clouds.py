@@ -11,6 +11,15 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 
+def surface_tree(points: np.ndarray) -> cKDTree:
+    """A k-d tree over ``Nx3`` points sampled from a surface, for nearest-point queries.
+
+    Built without median balancing and compact nodes: on surface samples, a query a few millimetres or
+    more off the surface visits 3-5 times fewer nodes that way (docs/benchmarks.md); the answers are
+    exact either way."""
+    return cKDTree(points, balanced_tree=False, compact_nodes=False)
+
+
 def voxel_downsample(points: np.ndarray, voxel: float) -> np.ndarray:
     """One point per occupied ``voxel``-sized cell (the mean of its points); ``Nx3`` -> ``Mx3``."""
     if len(points) == 0:

@@ -55,6 +55,7 @@ from showme.errors import ShowmeError
 from showme.geometry.transforms import make_transform
 from showme.log import logger, progress
 from showme.outputs import write_text
+from showme.poses.ba_covariance import focal_std
 from showme.poses.base import PoseMethod, register
 from showme.poses.features.backends import build as build_backend
 from showme.poses.features.backends import BACKENDS, get_backend
@@ -423,7 +424,7 @@ class StructureFromMotion(PoseMethod):
                 recs, pairing_used, use_tracks = recs2, pairing2, True
         pairing = pairing_used
         del track_grey, track_masks
-        models, centres, depth_scales, cameras, tracks = [], [], [], [], []
+        models, centres, depth_scales, cameras, focal_stds, tracks = [], [], [], [], [], []
         for rec in (recs or {}).values():
             poses = {}
             for image in rec.images.values():
@@ -437,16 +438,20 @@ class StructureFromMotion(PoseMethod):
                 centres.append(np.median(pts, axis=0).tolist() if len(pts) else None)
                 depth_scales.append(depth_scale(seq, rec) if seq.has_depth else None)
                 cameras.append([list(map(float, cam.params)) for cam in rec.cameras.values()])
+                focal_stds.append([focal_std(rec, cid) for cid in rec.cameras.keys()] if c.refine_focal else None)
                 tracks.append(model_tracks(rec))
         order = sorted(range(len(models)), key=lambda i: len(models[i]), reverse=True)
         models, centres = [models[i] for i in order], [centres[i] for i in order]
         depth_scales = [depth_scales[i] for i in order]
-        cameras = [cameras[i] for i in order]
+        cameras, focal_stds = [cameras[i] for i in order], [focal_stds[i] for i in order]
         save_tracks(work / "tracks.npz", [tracks[i] for i in order])
         info = {"pairing": pairing, "num_models": len(models), "model_sizes": [len(m) for m in models],
                 "object_centres": centres,  # median of each model's 3-D points (hand-object pixels only)
                 "depth_scales": depth_scales,  # metres per model unit, from the sensor depth (None without depth)
                 "cameras": cameras,  # per model: the PINHOLE params fx, fy, cx, cy of each camera after mapping
+                # with refine_focal, per model: each camera's (sigma_fx, sigma_fy) in pixels from the
+                # bundle adjustment (showme.poses.ba_covariance; None where it cannot be estimated)
+                "focal_std": focal_stds,
                 "tracks_file": f"{work.name}/tracks.npz",  # beside the poses file: points and observations
                 "other_models": [{f: T.tolist() for f, T in m.items()} for m in models[1:]],
                 "features": backend.name, "point_tracks": use_tracks, "mask_source": masks.source,

@@ -10,8 +10,9 @@ unchanged (so an interrupted run picks up where it stopped):
    A short check that a hand is seen at all comes first.
 3. ``intrinsics``: the ones given (``--fx --fy --cx --cy`` or ``--intrinsics FILE``), else a default
    from the image size (a 70° horizontal field of view, the principal point at the centre), refined
-   by SfM with the focal length free when SfM registers at least half of the frames. Written as
-   ``intrinsics.json``; ``run.json`` says which was used.
+   by SfM with the focal length free when SfM registers at least half of the frames and its bundle
+   adjustment constrains the focal length better than the default (:mod:`showme.run.focal`). Written as
+   ``intrinsics.json``; ``run.json`` says which was used and why.
 4. ``poses``: stage 1 (default ``hybrid``), ``OUT/poses.json``. A method with a ``video`` preset runs
    with it unless another preset is named (``hybrid`` is ``hybrid-video``: ``showme methods`` lists it).
 5. ``preview``: the visual hull (``OUT/preview_vh.ply``), written before the slower method.
@@ -36,8 +37,6 @@ from showme.errors import ShowmeError
 from showme.reuse import settings_digest
 
 DEFAULT_HFOV_DEG = 70.0
-# SfM's free focal length replaces the default only within this factor of it
-FOCAL_BAND = (0.87, 1.15)
 
 #: the preset a method runs with in ``showme run`` when it has one and the user named none
 #: (``sfm-video``, ``hybrid-video``, ``sdf-video``: :data:`showme.poses.sfm.VIDEO_SFM`, ``sdf``'s presets)
@@ -269,6 +268,7 @@ def _intrinsics(seq, out: Path, config: RunConfig, rec: RunRecord, key: str):
     from showme.data.sequence import open_sequence
     from showme.geometry.camera import Intrinsics
     from showme.poses.run import estimate_poses
+    from showme.run.focal import choose_focal
 
     own = rec.stage("import").get("kind") == "sequence" and (seq.path / "intrinsics.json").is_file()
     key = stage_key(key, intrinsics=config.intrinsics, own=own)
@@ -303,16 +303,12 @@ def _intrinsics(seq, out: Path, config: RunConfig, rec: RunRecord, key: str):
         verdict = f"SfM registered {registered}/{len(pf.poses)} frames: not enough to refine it"
         if registered >= 0.5 * len(pf.poses) and cams:
             fx, fy = cams[0][:2]
-            # an object turning in front of the camera constrains the focal length weakly: keep SfM's value
-            # only when its two focal lengths agree and it stays near the default
-            # (bench_run.py's 20-s video: SfM registered all 300 frames with a focal length 29% over the
-            # true one, while the default is 2% off: within 15% of the default, or the default stays)
-            if abs(fx - fy) < 0.02 * fx and FOCAL_BAND[0] < fx / intr.fx < FOCAL_BAND[1]:
-                intr = Intrinsics(fx, fy, intr.cx, intr.cy, w, h)
-                source = f"refined by SfM ({registered}/{len(pf.poses)} frames registered)"
-            else:
-                verdict = (f"SfM's focal lengths {fx:.1f} / {fy:.1f} px were rejected: they disagree by over 2% "
-                           "or are far from the default")
+            stds = (pf.info.get("focal_std") or [None])[0]
+            choice = choose_focal(intr.fx, fx, fy, stds[0] if stds else None)
+            verdict = choice.verdict
+            if choice.from_sfm:
+                intr = Intrinsics(choice.fx, choice.fy, intr.cx, intr.cy, w, h)
+                source = f"refined by SfM ({registered}/{len(pf.poses)} frames registered; {verdict})"
         if source.startswith("default"):
             source += f" ({verdict})"
     if not own:
