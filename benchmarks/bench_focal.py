@@ -83,7 +83,9 @@ def main() -> None:
         true_f = open_sequence(p).intrinsics().fx
         video = open_sequence(as_video(p, out / "videos" / p.parent.name / p.name))
         default_f = video.intrinsics().fx
-        pf, _ = estimate_poses(video, f"sfm-{VIDEO_PRESET}", out / "poses" / f"{p.parent.name}_{p.name}.json",
+        # a folder per case: the generated sequences share their ids with the bench's, and sfm's work folder
+        # beside the poses file is named by the id
+        pf, _ = estimate_poses(video, f"sfm-{VIDEO_PRESET}", out / "poses" / f"{p.parent.name}_{p.name}" / "sfm.json",
                                {"refine_focal": True}, force=True)
         registered = sum(T is not None for T in pf.poses.values())
         cams = (pf.info.get("cameras") or [[]])[0]
