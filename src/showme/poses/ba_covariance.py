@@ -17,7 +17,7 @@ def reprojection_variance(rec) -> tuple[float, int]:
     """The residuals' variance per image coordinate (px^2) over the degrees of freedom of ``rec``'s
     bundle adjustment (2 per observation, less 6 per registered image, 3 per point and 7 for the gauge),
     and the number of observations."""
-    ids = [i for i in rec.reg_image_ids()]
+    ids = list(rec.reg_image_ids())
     sq, n_obs = 0.0, 0
     for i in ids:
         image = rec.images[i]
