@@ -306,3 +306,28 @@ def test_cli_runs_one_step_and_reports_a_missing_folder(rgbd_seq, tmp_path):
     assert len(list((tmp_path / "a" / "seg").glob("*.png"))) == 48
     r = CliRunner().invoke(app, ["annotate", "segment"])
     assert r.exit_code == 2 and "needs the sequence folder" in r.output
+
+
+def test_an_object_near_the_sleeves_hue_is_kept_and_the_sleeve_cut():
+    """The bench's orange bottle beside its orange sleeve (here the bottle's chromaticity lies 3.8
+    deviations of the sleeve model away): the sleeve is cut off the hand-object, the bottle kept whole."""
+    from showme.masks.depth import SEG_ARM, SEG_HAND_OBJECT, SegmentConfig, SleeveModel, segment_frame
+
+    rng = np.random.default_rng(0)
+    h, w = 120, 160
+    depth = np.full((h, w), 1.5, np.float32)
+    rgb = np.full((h, w, 3), 90, np.float32)
+    depth[20:100, 10:150] = 0.45  # the hand-object and the sleeve, in one depth band
+    sleeve_rgb, bottle_rgb = np.array([244, 122, 19.0]), np.array([215, 125, 48.0])
+    rgb[20:100, 10:60] = sleeve_rgb  # the sleeve (its piece inside the band)
+    rgb[20:100, 60:90] = [190, 140, 120]  # the hand
+    rgb[20:100, 90:150] = bottle_rgb
+    shade = rng.uniform(0.85, 1.0, (h, w, 1))  # shading scales the colour, not its chromaticity
+    rgb = np.clip(rgb * shade + rng.normal(0, 3, (h, w, 3)), 0, 255).astype(np.uint8)
+    sleeve = SleeveModel.from_pixels(rgb[20:100, 10:60].reshape(-1, 3).astype(np.float32))
+    labels, _, _ = segment_frame(rgb, depth, SegmentConfig(), sleeve)
+    assert (labels[22:98, 12:58] == SEG_ARM).mean() > 0.95
+    assert (labels[22:98, 92:148] == SEG_HAND_OBJECT).mean() > 0.97
+    # with the threshold of before (4 deviations) the bottle went with the sleeve
+    old, _, _ = segment_frame(rgb, depth, SegmentConfig(sleeve_threshold=4.0), sleeve)
+    assert (old[22:98, 92:148] == SEG_HAND_OBJECT).mean() < 0.5

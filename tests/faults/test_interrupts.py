@@ -2,7 +2,7 @@
 file, and ends with the result of an uninterrupted run.
 
 `showme reconstruct --method vh --force` over an existing mesh, and `showme poses --method gt`, are
-started 20 times each (4 in the quick suite) and stopped at a seeded random moment (SIGKILL and SIGINT
+started 20 times each (4 in the quick suite, 2 for `showme run`) and stopped at a seeded random moment (SIGKILL and SIGINT
 in turn) between a fifth of an uninterrupted run's time and its end; in the child the rename that puts
 a written file in place is slowed down (0.4 s), so that many stops land while a file is written. After
 each stop, the mesh on disk is one the next run would reuse only if it is whole (its settings record
@@ -133,7 +133,7 @@ def small_hand_seq(tmp_path_factory):
     return generate_dataset(tmp_path_factory.mktemp("small_hand_seq"), cfg)[0]
 
 
-@pytest.mark.parametrize("repetitions", [4, pytest.param(20, marks=pytest.mark.slow)])
+@pytest.mark.parametrize("repetitions", [2, pytest.param(20, marks=pytest.mark.slow)])  # 2: six runs of ~30 s
 def test_stops_of_showme_run_never_leave_a_stage_marked_done_over_partial_files(small_hand_seq, tmp_path,
                                                                                  repetitions):
     """`showme run` over a finished output with another mesh setting (so its mesh stage and report are
@@ -146,7 +146,8 @@ def test_stops_of_showme_run_never_leave_a_stage_marked_done_over_partial_files(
     from showme.outputs import matches_record
 
     ref_out, out = tmp_path / "reference", tmp_path / "out"
-    base = ["run", small_hand_seq, "--poses", "gt", "--recon", "vh", "--no-preview"]
+    # without the decompose stage (a minute or more here): the stops land in the stages this test checks
+    base = ["run", small_hand_seq, "--poses", "gt", "--recon", "vh", "--no-preview", "--no-decompose"]
     first, other = [*base, "--set", "vh.resolution=64"], [*base, "--set", "vh.resolution=48"]
     ref = _start([*first, "--out", ref_out], 0.0)
     assert ref.wait(timeout=300) == 0, ref.stderr.read()

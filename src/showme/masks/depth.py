@@ -36,7 +36,8 @@ class SegmentConfig:
         min_cluster_fraction: a bin belongs to a cluster when it holds this fraction of the valid pixels.
         sleeve_rgb: the sleeve colour (RGB 0-255); ``None`` = estimated from the frames.
         sleeve_threshold: a pixel is sleeve when the Mahalanobis distance of its chromaticity to the
-            sleeve colour model is below this.
+            sleeve colour model is below this (3: an object a little off the sleeve's hue, the bench's
+            orange bottle beside an orange sleeve, is not cut away; docs/benchmarks.md, 2026-12-22).
         fill_holes_px: interior holes up to this area (pixels) are filled (depth drop-outs).
         min_pixels: a frame whose mask is smaller is reported empty.
         max_depth_m: nothing farther is foreground (a hand holds the object within arm's reach).
@@ -51,7 +52,7 @@ class SegmentConfig:
     max_extent_m: float = 0.45
     min_cluster_fraction: float = 0.0005
     sleeve_rgb: tuple[float, float, float] | None = None
-    sleeve_threshold: float = 4.0
+    sleeve_threshold: float = 3.0
     fill_holes_px: int = 400
     min_pixels: int = 200
     max_depth_m: float = 1.0
