@@ -2,8 +2,11 @@
 background and with the median repaired where the hand-object stays (showme.masks.static_background), each
 without and with the GrabCut refinement, against the GT label masks (hand + object) of synthetic
 sequences; prints the mean IoU per sequence and the seconds to fit each background.
+With ``--depth-sleeve 4,3``: the depth segmentation's masks instead (the real release's route), at each
+sleeve threshold (deviations of the sleeve colour model), their mean and lowest IoU, and the frames
+whose mask differs from the first threshold's.
 
-Run: .venv/bin/python benchmarks/bench_masks.py [DATA] [--sequences all|ID,ID] [--every 30]
+Run: .venv/bin/python benchmarks/bench_masks.py [DATA] [--sequences all|ID,ID] [--every 30] [--depth-sleeve 4,3]
 (default DATA: bench_data/synth_bench, made by `showme synth bench_data/synth_bench --preset bench`)
 """
 
@@ -22,6 +25,35 @@ def iou(a: np.ndarray, b: np.ndarray) -> float:
     return float((a & b).sum() / max(1, (a | b).sum()))
 
 
+def depth_table(seqs, thresholds: list[float], every: int) -> None:
+    """The depth segmentation against the GT hand-object masks at each sleeve threshold."""
+    from showme.data.layout import LABEL_HAND, LABEL_OBJECT
+    from showme.masks.source import MaskSource
+
+    print(f"depth masks against the GT hand-object masks, every {every}th frame: mean IoU / lowest IoU / frames "
+          f"(and pixels) unlike those at {thresholds[0]:g} deviations\n")
+    print(f"{'sequence':15s} {'object':22s} " + " ".join(f"{'sleeve ' + format(t, 'g'):>28s}" for t in thresholds))
+    for seq in seqs:
+        sources = []
+        for t in thresholds:
+            src = MaskSource(seq, "depth", None)
+            src.impl.cfg.sleeve_threshold = t
+            sources.append(src)
+        scores, changed = [[] for _ in thresholds], [[0, 0] for _ in thresholds]
+        fids = seq.frame_ids[::every]
+        for fid in fids:
+            gt = np.isin(seq.mask(fid), (LABEL_HAND, LABEL_OBJECT))
+            masks = [src(fid) > 0 for src in sources]
+            for k, m in enumerate(masks):
+                scores[k].append(iou(m, gt))
+                diff = int((m != masks[0]).sum())
+                changed[k][0] += diff > 0
+                changed[k][1] += diff
+        print(f"{seq.seq_id:15s} {str(seq.meta.get('object')):22s} " + " ".join(
+            f"{np.mean(sc):7.4f} / {np.min(sc):5.3f} / {c[0]:3d} ({c[1]:6d})" for sc, c in zip(scores, changed)),
+            flush=True)
+
+
 def main() -> None:
     from showme.data import open_dataset
     from showme.data.layout import LABEL_HAND, LABEL_OBJECT
@@ -31,8 +63,13 @@ def main() -> None:
     ap.add_argument("data", nargs="?", default=str(ROOT / "bench_data" / "synth_bench"))
     ap.add_argument("--sequences", default="all")
     ap.add_argument("--every", type=int, default=30, help="score every N-th frame")
+    ap.add_argument("--depth-sleeve", default=None, help="sleeve thresholds (e.g. 4,3): the depth masks instead")
     args = ap.parse_args()
     keep = set(args.sequences.split(",")) if args.sequences != "all" else None
+    if args.depth_sleeve:
+        seqs = [s for s in open_dataset(args.data) if keep is None or s.seq_id in keep]
+        depth_table(seqs, [float(t) for t in args.depth_sleeve.split(",")], args.every)
+        return
     cols = [("median", False), ("median", True), ("modes", False), ("modes", True)]
     print("mean IoU against the GT hand-object masks; background by the median / repaired median (modes),\n"
           "without and with GrabCut; seconds to fit each background\n")
