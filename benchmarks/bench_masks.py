@@ -26,24 +26,22 @@ def iou(a: np.ndarray, b: np.ndarray) -> float:
 
 
 def depth_table(seqs, thresholds: list[float], every: int) -> None:
-    """The depth segmentation against the GT hand-object masks at each sleeve threshold."""
+    """The depth segmentation against the GT hand-object masks at each sleeve threshold (one sleeve
+    model per sequence, estimated as ``showme.masks.source.DepthMasks`` does; each frame read once)."""
     from showme.data.layout import LABEL_HAND, LABEL_OBJECT
-    from showme.masks.source import MaskSource
+    from showme.masks.depth import SEG_HAND_OBJECT, SegmentConfig, estimate_sleeve_from_depth, segment_frame
 
     print(f"depth masks against the GT hand-object masks, every {every}th frame: mean IoU / lowest IoU / frames "
           f"(and pixels) unlike those at {thresholds[0]:g} deviations\n")
     print(f"{'sequence':15s} {'object':22s} " + " ".join(f"{'sleeve ' + format(t, 'g'):>28s}" for t in thresholds))
+    configs = [SegmentConfig(sleeve_threshold=t) for t in thresholds]
     for seq in seqs:
-        sources = []
-        for t in thresholds:
-            src = MaskSource(seq, "depth", None)
-            src.impl.cfg.sleeve_threshold = t
-            sources.append(src)
-        scores, changed = [[] for _ in thresholds], [[0, 0] for _ in thresholds]
-        fids = seq.frame_ids[::every]
-        for fid in fids:
+        sleeve = estimate_sleeve_from_depth(seq, seq.frame_ids, configs[0])
+        scores, changed = [[] for _ in configs], [[0, 0] for _ in configs]
+        for fid in seq.frame_ids[::every]:
             gt = np.isin(seq.mask(fid), (LABEL_HAND, LABEL_OBJECT))
-            masks = [src(fid) > 0 for src in sources]
+            rgb, depth = seq.rgb(fid), seq.depth(fid)
+            masks = [segment_frame(rgb, depth, cfg, sleeve)[0] == SEG_HAND_OBJECT for cfg in configs]
             for k, m in enumerate(masks):
                 scores[k].append(iou(m, gt))
                 diff = int((m != masks[0]).sum())

@@ -117,8 +117,7 @@ def seams(seq, out: Path, min_frames: int, min_votes: int) -> None:
     pair_ids, geometries = db.read_two_view_geometries()
     K = seq.intrinsics(seq.frame_ids[0]).K
     inside, across = [], []
-    votes: dict[int, list[np.ndarray]] = {}
-    pairs_with_largest: Counter = Counter()
+    votes: dict[int, list[np.ndarray]] = {}  # per further model, its verified pairs with the largest
     for pid, g in zip(pair_ids, geometries):
         i1, i2 = pycolmap.pair_id_to_image_pair(pid)
         a, b = names[i1], names[i2]
@@ -131,9 +130,8 @@ def seams(seq, out: Path, min_frames: int, min_votes: int) -> None:
         e = deg(R, gt[b][:3, :3] @ gt[a][:3, :3].T)
         ka, kb = owner.get(a), owner.get(b)
         (inside if ka is not None and ka == kb else across).append(e)
-        if {ka, kb} & {0} and ka != kb and ka is not None and kb is not None:
+        if 0 in (ka, kb) and ka != kb and None not in (ka, kb):
             k, (fa, fb, Rab) = (kb, (a, b, R)) if ka == 0 else (ka, (b, a, R.T))
-            pairs_with_largest[k] += 1
             # R_fb = R_rel R_fa: model k's world into model 0's, Q = R^k_fb^T R_rel R^0_fa
             votes.setdefault(k, []).append(models[k][fb][:3, :3].T @ Rab @ models[0][fa][:3, :3])
     configs = Counter(CONFIGS.get(int(g.config), str(g.config)) for g in geometries)
@@ -144,7 +142,7 @@ def seams(seq, out: Path, min_frames: int, min_votes: int) -> None:
             print(f"  two-view rotations {label}: {len(e)} pairs, median error {np.median(e):.1f} deg, "
                   f"{100 * np.mean(e < 10):.0f}% within 10 deg")
     further = [k for k in range(1, len(models)) if len(models[k]) >= min_frames]
-    linked = [k for k in further if pairs_with_largest[k] > 0]
+    linked = [k for k in further if k in votes]
     print(f"  seams: {len(linked)} of the {len(further)} further models of {min_frames}+ frames share a verified "
           f"pair with the largest")
     for k in linked:
