@@ -36,6 +36,9 @@ def depth_table(seqs, thresholds: list[float], every: int) -> None:
     print(f"{'sequence':15s} {'object':22s} " + " ".join(f"{'sleeve ' + format(t, 'g'):>28s}" for t in thresholds))
     configs = [SegmentConfig(sleeve_threshold=t) for t in thresholds]
     for seq in seqs:
+        if not seq.has_depth:
+            raise SystemExit(f"{seq.path}: no depth, which --depth-sleeve segments; give a dataset with depth "
+                             "(the synthetic bench has it) or leave --depth-sleeve out")
         sleeve = estimate_sleeve_from_depth(seq, seq.frame_ids, configs[0])
         scores, changed = [[] for _ in configs], [[0, 0] for _ in configs]
         for fid in seq.frame_ids[::every]:
