@@ -116,10 +116,11 @@ class _Closer:
 
     def min_sd(self, poses: list[HandPose], masks: list[np.ndarray]) -> np.ndarray:
         """``B x len(masks)``: for each pose, the smallest signed distance of each vertex subset."""
-        V = self.hand.forward_batch(poses)["vertices"]
-        Vw = _transform(self.R, self.p, V)
-        sd = self.sdf(Vw)
-        return np.stack([[sd[b, m].min() for m in masks] for b in range(len(poses))])
+        used = np.logical_or.reduce(masks)  # the SDF only where a subset asks for it (the same minima)
+        column = np.cumsum(used) - 1  # a used vertex's column in ``sd``
+        V = self.hand.forward_batch(poses)["vertices"][:, used]
+        sd = self.sdf(_transform(self.R, self.p, V))
+        return np.stack([sd[:, column[m]].min(axis=1) for m in masks], axis=1)
 
     def search(self, base: HandPose, apply, fingers, max_value: float, masks, coarse: int = 16, fine: int = 10):
         """Per finger, the increment in [0, max] of ``apply(pose, finger, value)`` that brings the
@@ -240,9 +241,11 @@ def _fit_once(hand: AnnyHand, sdf: ObjectSDF, grasp_type: str, rng: np.random.Ge
 
     not_thumb = ~hand.finger_vertex_mask("thumb", 0)
 
+    near_mask = not_thumb | palm_mask  # the SDF only where the two minima look
+
     def min_dists(s):
-        sd = sdf(_transform(R, placement(s), V0))
-        return sd[not_thumb].min(), sd[palm_mask].min()
+        sd = sdf(_transform(R, placement(s), V0[near_mask]))
+        return sd[not_thumb[near_mask]].min(), sd[palm_mask[near_mask]].min()
 
     # the largest standoff s (from far away) at which the hand (thumb aside) first touches,
     # or the palm reaches its standoff

@@ -92,15 +92,19 @@ class AnnyHand:
         torch = self.torch
         B = len(poses)
         D = torch.eye(4, dtype=torch.float64).repeat(B, len(self.bone_labels), 1, 1)
-        for b, pose in enumerate(poses):
-            for f, finger in enumerate(FINGERS):
-                for j, name in enumerate(FINGER_BONES[finger]):
-                    k = self.bone(name)
-                    rotvec = self._axes[k] * pose.flexion[f, j]
-                    R = roma.rotvec_to_rotmat(torch.as_tensor(rotvec))
-                    if finger == "thumb" and j == 0 and pose.thumb_opposition:
-                        R = roma.rotvec_to_rotmat(torch.as_tensor(self._opposition_axis * pose.thumb_opposition)) @ R
-                    D[b, k, :3, :3] = R
+        joints = [(f, j, self.bone(name)) for f, finger in enumerate(FINGERS)
+                  for j, name in enumerate(FINGER_BONES[finger])]
+        f_idx, j_idx, bones = (list(c) for c in zip(*joints))
+        flexion = np.stack([pose.flexion for pose in poses])[:, f_idx, j_idx]  # B x 15 radians
+        axes = np.stack([self._axes[k] for k in bones])  # 15 x 3, each in its bone's rest frame
+        R = roma.rotvec_to_rotmat(torch.as_tensor(axes[None] * flexion[..., None]))  # B x 15 x 3 x 3
+        opposition = np.array([pose.thumb_opposition for pose in poses], dtype=np.float64)
+        turned = np.flatnonzero(opposition)  # the thumb's first bone also turns about the opposition axis
+        if len(turned):
+            thumb = bones.index(self.bone(FINGER_BONES["thumb"][0]))
+            R_opp = roma.rotvec_to_rotmat(torch.as_tensor(self._opposition_axis[None] * opposition[turned, None]))
+            R[turned, thumb] = R_opp @ R[turned, thumb]
+        D[:, bones, :3, :3] = R
         return D
 
     def _init_axes(self, rest_poses: np.ndarray) -> None:
