@@ -9,7 +9,9 @@
   no fixed point of the surface (measured in docs/benchmarks.md);
 - COLMAP runs on one thread (``num_threads: 1``): with several, its RANSAC and mapper change their
   models from run to run, by up to 30-48 points of relative pose quality under ``hybrid-rgb`` on the
-  bench (docs/benchmarks.md); on one, two runs give the same poses;
+  bench (docs/benchmarks.md); on one, two runs give the same poses. SIFT's extraction runs on all cores
+  (the features are the same; the image ids are renumbered to a one-thread run's,
+  :func:`~showme.poses.features.colmap_db.renumber_images`);
 - one shared pinhole camera with the known intrinsics, fixed (one camera per frame when the sequence
   has per-frame intrinsics);
 - ``features``: COLMAP's SIFT (``sift``) or a learned backend (:mod:`showme.poses.features`);
@@ -275,8 +277,9 @@ class SfmSettings(MaskSettings):
                                             "hand, degrees (its own rotations are 10-30° off)")
     hand: Literal["auto", "right", "left"] = setting("auto", "which hand holds the object (loop_prior hand)")
     min_model_size: int = setting(3, "frames of the smallest model kept")
-    num_threads: int = setting(1, "COLMAP's threads (1: the same models on every run; -1: all cores, faster, but "
-                                  "the models change from run to run)")
+    num_threads: int = setting(1, "COLMAP's threads, SIFT's extraction apart (all cores; the same features): 1, the "
+                                  "same models on every run; -1, all cores, faster, but the models change from run "
+                                  "to run")
     seed: int = setting(0, "random seed of COLMAP and of the match subsets")
     clahe_clip: float = setting(3.0, "CLAHE clip limit")
     domain_size_pooling: bool = setting(False, "SIFT's domain-size pooling")
@@ -545,7 +548,7 @@ class StructureFromMotion(PoseMethod):
                        factors: dict[str, float], use_masks: bool, timings: dict, work_dir=None) -> str:
         """COLMAP's SIFT extraction and matching into ``db``, each image's thresholds scaled by its
         ``factors[name]`` (:func:`contrast_factor`); returns the pairing used."""
-        from showme.poses.features.colmap_db import pairing_label
+        from showme.poses.features.colmap_db import pairing_label, renumber_images
 
         pycolmap = _import_pycolmap()
         c = self.conf
@@ -554,7 +557,9 @@ class StructureFromMotion(PoseMethod):
         sift.estimate_affine_shape = c.estimate_affine_shape
         ext = pycolmap.FeatureExtractionOptions()
         ext.sift = sift
-        ext.num_threads = c.num_threads
+        # all cores: each image's features do not depend on the threads, and the image ids, which do (and
+        # which the mapper's choices follow), are made a one-thread run's below
+        ext.num_threads = -1
         ext.use_gpu = False
         per_frame = seq.has_per_frame_intrinsics
         groups = [[n] for n in names] if per_frame else [names]
@@ -575,6 +580,8 @@ class StructureFromMotion(PoseMethod):
                                       camera_mode=pycolmap.CameraMode.PER_IMAGE if per_frame
                                       else pycolmap.CameraMode.SINGLE,
                                       reader_options=reader, extraction_options=ext, device=pycolmap.Device.cpu)
+        if not per_frame:  # one call over every frame (per frame, each call writes one image: in order)
+            renumber_images(db, names)
         timings["extract_s"] = time.perf_counter() - t0
         t0 = time.perf_counter()
         match = pycolmap.FeatureMatchingOptions()

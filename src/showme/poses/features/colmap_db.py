@@ -4,7 +4,8 @@
 PINHOLE, fixed), one image per frame, its keypoints (shifted by half a pixel: COLMAP puts the centre of
 the top-left pixel at ``(0.5, 0.5)``) and the raw matches of each pair; :func:`verify` runs COLMAP's
 geometric verification (RANSAC on the essential / fundamental matrix / homography), which writes the
-two-view geometries the mappers read.
+two-view geometries the mappers read. :func:`renumber_images` gives the images of a many-thread
+SIFT extraction the ids a one-thread run gives.
 """
 
 from __future__ import annotations
@@ -79,6 +80,54 @@ def write_database(db_path: Path, names: list[str], intrinsics: list, features: 
     finally:
         db.close()
     return dict(zip(names, ids))
+
+
+def renumber_images(db_path: Path, names: list[str]) -> bool:
+    """Give the images of the database at ``db_path`` (and their frames) the ids ``1..N`` in the order of
+    ``names``, the ids a one-thread extraction of ``names`` writes; returns whether any id changed.
+
+    COLMAP's extraction on several threads computes the same keypoints and descriptors (each image on
+    its own) but writes each image as it finishes, so its ids depend on the timing, and the mappers'
+    choices (the first pair among equals, the order of registration) follow the ids. Only for a
+    database fresh from extraction: one image per frame, no matches yet (checked).
+    """
+    import sqlite3
+
+    con = sqlite3.connect(str(db_path))
+    try:
+        with con:
+            ids = dict(con.execute("SELECT name, image_id FROM images"))
+            if sorted(ids) != sorted(names):
+                raise ValueError(f"{db_path}: its images are not the {len(names)} named")
+            if con.execute("SELECT COUNT(*) FROM matches").fetchone()[0]:
+                raise ValueError(f"{db_path}: already matched; renumber only after the extraction")
+            image_new = {ids[n]: k + 1 for k, n in enumerate(names)}
+            frame_of = dict(con.execute("SELECT data_id, frame_id FROM frame_data"))
+            if len(frame_of) != len(names) or set(frame_of) != set(image_new):
+                raise ValueError(f"{db_path}: not one frame per image")
+            if all(old == new for old, new in image_new.items()) and all(f == d for d, f in frame_of.items()):
+                return False
+            frame_new = {frame_of[old]: new for old, new in image_new.items()}  # frame k holds image k
+            con.execute("CREATE TEMP TABLE remap (old INTEGER PRIMARY KEY, new INTEGER)")
+
+            def apply(mapping: dict, columns: list[tuple[str, str]]) -> None:
+                con.execute("DELETE FROM remap")
+                con.executemany("INSERT INTO remap VALUES (?, ?)", mapping.items())
+                shift = max(mapping) + len(mapping) + 1  # through ids above all: a permutation meets no taken key
+                for table, col in columns:
+                    con.execute(f"UPDATE {table} SET {col} = {shift} + (SELECT new FROM remap WHERE old = {table}.{col})")
+                    con.execute(f"UPDATE {table} SET {col} = {col} - {shift}")
+
+            apply(image_new, [("images", "image_id"), ("keypoints", "image_id"), ("descriptors", "image_id"),
+                              ("frame_data", "data_id")])
+            apply(frame_new, [("frames", "frame_id"), ("frame_data", "frame_id")])
+            # frame_data has no integer key: its rows again in the order a one-thread run inserts them
+            rows = con.execute("SELECT * FROM frame_data ORDER BY frame_id").fetchall()
+            con.execute("DELETE FROM frame_data")
+            con.executemany(f"INSERT INTO frame_data VALUES ({', '.join('?' * len(rows[0]))})", rows)
+        return True
+    finally:
+        con.close()
 
 
 def verify(db_path: Path, max_error_px: float = 4.0, min_num_inliers: int = 15, num_threads: int = -1,
