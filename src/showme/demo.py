@@ -16,6 +16,7 @@ Everything lands in ``OUT``: ``data/``, ``run/`` (the results database, cache an
 from __future__ import annotations
 
 import json
+import os
 import time
 from pathlib import Path
 
@@ -66,9 +67,10 @@ def run_demo(out: str | Path = "demo_out", frames: int = 90, seed: int = 0, work
          f"{BEST_RECON} from {BEST_POSES}), each scored -> {run_dir}")
     t_bench = time.time()
     grid = BenchConfig(str(root), poses=list(DEMO_POSES), recon=["vh"], eval_seed=seed)
-    run_bench(grid, run_dir, workers=workers)
+    # these cells are mostly one-threaded (COLMAP, the hand detector, the scores): one a core, one thread each
+    run_bench(grid, run_dir, workers=workers or os.cpu_count() or 1)
     best = BenchConfig(str(root), poses=[BEST_POSES], recon=[BEST_RECON], eval_seed=seed)
-    run_bench(best, run_dir, workers=workers)
+    run_bench(best, run_dir, workers=workers or 1)  # one cell, with every core's thread
     t_bench = time.time() - t_bench
 
     _say("\n4. showme report")
