@@ -6,7 +6,8 @@
    ``hand-fixed`` and the best estimator, ``hybrid``, each scored against the GT poses (and the
    detector's keypoints against the GT keypoints); stage 2 with the visual hull baseline ``vh`` from
    every pose source, and the best reconstruction method, ``fdr``, from the ``hybrid`` poses; every
-   mesh scored against the GT scan;
+   mesh scored against the GT scan (stage 1 and the ``vh`` cells one a core, each on one thread: they
+   are mostly one-threaded; then the best method's cell alone, on every core);
 4. writes the report (``showme report``: the paper's tables and figures, an HTML page) and prints its
    path and the headline numbers.
 Everything lands in ``OUT``: ``data/``, ``run/`` (the results database, cache and report) and
