@@ -14,20 +14,9 @@ Run: .venv/bin/python benchmarks/bench_sift_threads.py [DATA] --out OUT [--seque
 from __future__ import annotations
 
 import argparse
-import sqlite3
 import statistics
 import time
 from pathlib import Path
-
-
-def tables(db: Path) -> dict:
-    con = sqlite3.connect(str(db))
-    try:
-        names = [t for (t,) in con.execute("SELECT name FROM sqlite_master WHERE type = 'table'")]
-        return {t: con.execute(f"SELECT rowid, * FROM {t} ORDER BY rowid").fetchall()
-                for t in names if t != "sqlite_sequence"}
-    finally:
-        con.close()
 
 
 def extract(db: Path, work: Path, names: list[str], K, threads: int) -> float:
@@ -50,7 +39,7 @@ def extract(db: Path, work: Path, names: list[str], K, threads: int) -> float:
 
 def main() -> None:
     from showme.data import open_sequence
-    from showme.poses.features.colmap_db import renumber_images
+    from showme.poses.features.colmap_db import database_rows, renumber_images
     from showme.poses.run import estimate_poses
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -74,7 +63,7 @@ def main() -> None:
             one_s.append(extract(work / "one.db", work, names, K, 1))
             all_s.append(extract(work / "all.db", work, names, K, -1))
             renumber_images(work / "all.db", names)
-            same &= tables(work / "all.db") == tables(work / "one.db")
+            same &= database_rows(work / "all.db") == database_rows(work / "one.db")
         rows.append((sid, len(names), statistics.median(one_s), statistics.median(all_s), same))
     print("| sequence | frames | one thread, s | all cores, s | ratio | renumbered = one-thread database |")
     print("|---|---|---|---|---|---|")

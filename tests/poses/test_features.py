@@ -375,23 +375,11 @@ def _extract(db, image_dir, names, threads):
                               reader_options=reader, extraction_options=ext, device=pycolmap.Device.cpu)
 
 
-def _tables(db):
-    import sqlite3
-
-    con = sqlite3.connect(str(db))
-    try:
-        tables = [t for (t,) in con.execute("SELECT name FROM sqlite_master WHERE type = 'table'")]
-        return {t: con.execute(f"SELECT rowid, * FROM {t} ORDER BY rowid").fetchall()
-                for t in tables if t != "sqlite_sequence"}
-    finally:
-        con.close()
-
-
 def test_renumbered_extraction_is_the_one_thread_database(hand_seq, tmp_path):
     """SIFT on all cores, then renumbered, is a one-thread extraction's database row for row (the same
     image and frame ids, keypoints and descriptors); ids in any other order come back to it, each image
     keeping its own keypoints; a database already in order is left as it is."""
-    from showme.poses.features.colmap_db import renumber_images
+    from showme.poses.features.colmap_db import database_rows, renumber_images
 
     seq = open_sequence(hand_seq)
     names = [f"{f}.png" for f in seq.frame_ids[:6]]
@@ -400,18 +388,19 @@ def test_renumbered_extraction_is_the_one_thread_database(hand_seq, tmp_path):
     for n in names:
         shutil.copy(seq.rgb_path(n[:-4]), images / n)
     _extract(tmp_path / "one.db", images, names, 1)
-    one = _tables(tmp_path / "one.db")
+    one = database_rows(tmp_path / "one.db")
     _extract(tmp_path / "all.db", images, names, -1)
     renumber_images(tmp_path / "all.db", names)
-    assert _tables(tmp_path / "all.db") == one
+    assert database_rows(tmp_path / "all.db") == one
     assert not renumber_images(tmp_path / "one.db", names)
     shuffled = [names[i] for i in (3, 0, 5, 4, 2, 1)]
     assert renumber_images(tmp_path / "all.db", shuffled)
-    moved = _tables(tmp_path / "all.db")
+    moved = database_rows(tmp_path / "all.db")
     assert [row[2] for row in moved["images"]] == shuffled
-    keypoints = {row[2]: row[1] for row in one["images"]}  # name -> image id
-    assert all(moved["keypoints"][k][2:] == one["keypoints"][keypoints[n] - 1][2:] for k, n in enumerate(shuffled))
+    id_of = {row[2]: row[1] for row in one["images"]}  # name -> its image id in the one-thread database
+    assert all(moved["keypoints"][k][2:] == one["keypoints"][id_of[n] - 1][2:]
+               for k, n in enumerate(shuffled))
     assert renumber_images(tmp_path / "all.db", names)
-    assert _tables(tmp_path / "all.db") == one
+    assert database_rows(tmp_path / "all.db") == one
     with pytest.raises(ValueError, match="not the 5 named"):
         renumber_images(tmp_path / "one.db", names[:5])

@@ -82,6 +82,20 @@ def write_database(db_path: Path, names: list[str], intrinsics: list, features: 
     return dict(zip(names, ids))
 
 
+def database_rows(db_path: Path) -> dict[str, list[tuple]]:
+    """Every table of the database at ``db_path`` (SQLite's own ``sqlite_sequence`` apart) as its rows
+    with their rowids, in rowid order: two databases with equal rows give a mapper the same input."""
+    import sqlite3
+
+    con = sqlite3.connect(str(db_path))
+    try:
+        tables = [t for (t,) in con.execute("SELECT name FROM sqlite_master WHERE type = 'table'")]
+        return {t: con.execute(f"SELECT rowid, * FROM {t} ORDER BY rowid").fetchall()
+                for t in tables if t != "sqlite_sequence"}
+    finally:
+        con.close()
+
+
 def renumber_images(db_path: Path, names: list[str]) -> bool:
     """Give the images of the database at ``db_path`` (and their frames) the ids ``1..N`` in the order of
     ``names``, the ids a one-thread extraction of ``names`` writes; returns whether any id changed.
