@@ -2,8 +2,9 @@
 file, and ends with the result of an uninterrupted run.
 
 `showme reconstruct --method vh --force` over an existing mesh, and `showme poses --method gt`, are
-started 20 times each (4 in the quick suite, 2 for `showme run`) and stopped at a seeded random moment (SIGKILL and SIGINT
-in turn) between a fifth of an uninterrupted run's time and its end; in the child the rename that puts
+stopped 20 times each (4 in the quick suite, 2 for `showme run`) at a seeded random moment (SIGKILL and
+SIGINT in turn) between a fifth of an uninterrupted run's time and its end (a run that ends first is
+started again, with that time shortened); in the child the rename that puts
 a written file in place is slowed down (0.4 s), so that many stops land while a file is written. After
 each stop, the mesh on disk is one the next run would reuse only if it is whole (its settings record
 matches its size and digest, and it is the mesh of an uninterrupted run), and a poses file is absent
@@ -54,6 +55,28 @@ def _reusable_mesh(out):
     return out if matches_record(out, record.get("mesh_file")) else None
 
 
+def _stopped_runs(start, repetitions: int, duration: float, rng):
+    """Start a run (``start()``, a Popen) and stop it at a random moment within ``duration``, until
+    ``repetitions`` runs have been stopped (SIGKILL and SIGINT in turn), at most ``3 * repetitions``
+    starts; yields each process after it ended. A run that ends before its
+    stop (the machine got faster: another job beside it ended) shortens ``duration`` to what it slept."""
+    stopped = 0
+    for _ in range(3 * repetitions):
+        if stopped == repetitions:
+            return
+        proc = start()
+        slept = float(rng.uniform(0.2, 1.0)) * duration
+        time.sleep(slept)
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGKILL if stopped % 2 == 0 else signal.SIGINT)
+            stopped += 1
+        else:
+            duration = min(duration, slept)
+        proc.wait(timeout=300)
+        yield proc
+    assert stopped == repetitions, f"{stopped} of {repetitions} runs stopped in {3 * repetitions} starts"
+
+
 @pytest.mark.parametrize("repetitions", [4, pytest.param(20, marks=pytest.mark.slow)])
 def test_stops_during_the_run_and_the_write_never_leave_a_reusable_partial(full_seq, tmp_path, repetitions):
     from showme.data.meshes import load_geometry
@@ -66,24 +89,15 @@ def test_stops_during_the_run_and_the_write_never_leave_a_reusable_partial(full_
     duration = time.perf_counter() - t0
     reference = load_geometry(out, units="none")
     rng = np.random.default_rng(7)
-    stopped, reusable_after = 0, 0
-    for k in range(repetitions):
-        proc = _start(args, 0.4)
-        time.sleep(float(rng.uniform(0.2, 1.0)) * duration)
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGKILL if k % 2 == 0 else signal.SIGINT)
-            stopped += 1
-        rc = proc.wait(timeout=300)
+    for proc in _stopped_runs(lambda: _start(args, 0.4), repetitions, duration, rng):
         err = proc.stderr.read()
         assert "Traceback" not in err, err
-        if rc == 130:
+        if proc.returncode == 130:
             assert "interrupted" in err
         mesh = _reusable_mesh(out)
         if mesh is not None:  # what the next run would reuse is whole: the mesh of an uninterrupted run
-            reusable_after += 1
             got = load_geometry(mesh, units="none")
             assert len(got.faces) == len(reference.faces) and np.allclose(got.vertices, reference.vertices)
-    assert stopped >= 0.5 * repetitions, stopped
     final = subprocess.run([sys.executable, "-m", "showme", *map(str, args[:-1])], capture_output=True, text=True,
                            timeout=300)
     assert final.returncode == 0, final.stderr
@@ -105,22 +119,18 @@ def test_stops_of_showme_poses_never_leave_a_partial_poses_file(full_seq, tmp_pa
     duration = time.perf_counter() - t0
     reference = read_poses(out)
     rng = np.random.default_rng(11)
-    stopped = 0
-    for k in range(repetitions):
+
+    def start():
         out.unlink(missing_ok=True)
-        proc = _start(args, 0.4)
-        time.sleep(float(rng.uniform(0.2, 1.0)) * duration)
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGKILL if k % 2 == 0 else signal.SIGINT)
-            stopped += 1
-        proc.wait(timeout=300)
+        return _start(args, 0.4)
+
+    for proc in _stopped_runs(start, repetitions, duration, rng):
         assert "Traceback" not in proc.stderr.read()
         if out.exists():
             got = read_poses(out)
             assert got.poses.keys() == reference.poses.keys()
             assert all((a is None and reference.poses[f] is None) or np.allclose(a, reference.poses[f])
                        for f, a in got.poses.items())
-    assert stopped >= 0.5 * repetitions, stopped
 
 
 @pytest.fixture(scope="module")
@@ -158,16 +168,13 @@ def test_stops_of_showme_run_never_leave_a_stage_marked_done_over_partial_files(
     assert timing.wait(timeout=300) == 0, timing.stderr.read()
     duration = time.perf_counter() - t0
     rng = np.random.default_rng(5)
-    stopped = 0
-    for k in range(repetitions):
+
+    def start():
         shutil.rmtree(out, ignore_errors=True)
         shutil.copytree(ref_out, out)
-        proc = _start([*other, "--out", out], 0.4)
-        time.sleep(float(rng.uniform(0.2, 1.0)) * duration)
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGKILL if k % 2 == 0 else signal.SIGINT)
-            stopped += 1
-        proc.wait(timeout=300)
+        return _start([*other, "--out", out], 0.4)
+
+    for k, proc in enumerate(_stopped_runs(start, repetitions, duration, rng)):
         err = proc.stderr.read()
         assert "Traceback" not in err, err
         stages = json.loads((out / "run.json").read_text())["stages"]
@@ -179,4 +186,3 @@ def test_stops_of_showme_run_never_leave_a_stage_marked_done_over_partial_files(
         assert rerun.wait(timeout=300) == 0, rerun.stderr.read()
         got = load_geometry(out / "mesh.ply", units="none")
         assert len(got.faces) == len(reference.faces) and np.allclose(got.vertices, reference.vertices), k
-    assert stopped >= 0.5 * repetitions, stopped
