@@ -261,3 +261,43 @@ def test_every_loop_pair_needs_the_hand_gate(hand_seq, tmp_path):
         estimate_poses(hand_seq, "sfm", tmp_path / "p.json", {"loop_pairs": -3})
     assert not (tmp_path / "p.json").exists()
 
+
+
+def _reordered_copy(src: Path, dst: Path, order: list[int]) -> Path:
+    """``src``'s frames ``order`` as the frames 0, 1, ... of a new sequence ``dst`` (RGB, masks, GT poses,
+    intrinsics; no depth): a video whose consecutive frames are not neighbouring views."""
+    dst.mkdir(parents=True)
+    for name in ("intrinsics.json", "registration.json"):
+        if (src / name).exists():
+            shutil.copy(src / name, dst / name)
+    shutil.copytree(src / "gt_mesh", dst / "gt_mesh")
+    for sub in ("rgb", "masks", "icp_res"):
+        (dst / sub).mkdir()
+        entries = sorted((src / sub).iterdir())
+        for new, old in enumerate(order):
+            e = entries[old]
+            target = dst / sub / (f"{new:010d}" + e.suffix)
+            (shutil.copytree if e.is_dir() else shutil.copy)(e, target)
+    return dst
+
+
+def test_every_pair_joins_a_video_that_sequential_matching_breaks(hand_seq, tmp_path):
+    """Frames whose neighbours in time are views far apart (two stretches of the motion interleaved, one
+    sequential neighbour a frame): the sequential pairs leave most frames out, so ``all_pairs_fallback``
+    matches every pair, and that model, which registers more frames and turns as the hand does, is kept;
+    the poses it gives are right. Off, the broken model stays."""
+    order = [k for i in range(12) for k in (i, 12 + i)]
+    seq = _reordered_copy(Path(hand_seq), tmp_path / "seq" / "20230101000000", order)
+    conf = {"exhaustive_max_frames": 10, "overlap": 1, "loop_pairs": 0}
+    off, _ = estimate_poses(seq, "sfm", tmp_path / "off" / "poses_sfm.json", {**conf, "all_pairs_fallback": False})
+    on, _ = estimate_poses(seq, "sfm", tmp_path / "on" / "poses_sfm.json", conf)
+    assert not off.info["all_pairs"] and on.info["all_pairs"], on.info["pairing"]
+    assert "every pair" in on.info["pairing"]
+    assert off.num_estimated < 0.95 * len(order) <= on.num_estimated, (off.info["model_sizes"], on.info["model_sizes"])
+    res = evaluate_rigid(on.poses, open_sequence(seq).gt_poses(), metric_scale=False)
+    assert res["rel_pose_quality"]["5cm_10deg"] > 60.0 and res["rot_err_deg"] < 10.0, res
+    assert (tmp_path / "on" / "sfm_20230101000000" / "database_all.db").is_file()
+    # the same model against a hand gate tighter than its measured disagreement (10.6°): taken for a
+    # folded model, so the first one stays
+    strict, _ = estimate_poses(seq, "sfm", tmp_path / "strict" / "poses_sfm.json", {**conf, "fold_max_rot_deg": 5.0})
+    assert not strict.info["all_pairs"] and strict.num_estimated == off.num_estimated

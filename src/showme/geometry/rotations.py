@@ -62,3 +62,25 @@ def rotation_about_axis(axis: np.ndarray, angle: float) -> np.ndarray:
     """The 3x3 rotation of ``angle`` radians about ``axis`` (any non-zero length)."""
     axis = np.asarray(axis, dtype=np.float64)
     return rotvec_to_matrix(axis / np.linalg.norm(axis) * angle)
+
+
+def robust_rotation_offset(model_R: np.ndarray, ref_R: np.ndarray, outlier_factor: float = 3.0,
+                           min_kept: int = 4, floor_deg: float = 5.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The rotation ``O`` (3x3) from a model's object frame to a reference's, from two sets of camera
+    rotations of the same frames (``N x 3 x 3`` each, ``cam_from_obj``): the projected mean of the
+    per-frame offsets ``ref_i^T model_i``, frames whose offset lies more than ``outlier_factor`` times the
+    median deviation (at least ``floor_deg``) from it left out, up to three rounds.
+
+    Returns ``(O, kept, dev_deg)``: ``kept`` the ``N`` frames used (bool), ``dev_deg`` each frame's angle
+    (degrees) between its offset and ``O``, which is the angle between ``model_i O^T`` (the model's
+    rotation in the reference frame) and ``ref_i``."""
+    offsets = np.einsum("nji,njk->nik", np.asarray(ref_R, float), np.asarray(model_R, float))
+    keep = np.ones(len(offsets), bool)
+    for _ in range(3):
+        O = project_to_rotation(offsets[keep].sum(0))
+        dev = np.rad2deg(geodesic_distance(offsets, np.broadcast_to(O, offsets.shape)))
+        new = dev <= max(outlier_factor * np.median(dev[keep]), floor_deg)
+        if np.array_equal(new, keep) or new.sum() < min_kept:
+            break
+        keep = new
+    return O, keep, dev

@@ -65,7 +65,7 @@ import numpy as np
 from showme.data.poses_file import PosesFile
 from showme.data.sequence import Sequence
 from showme.data.summary import features_label
-from showme.geometry.rotations import geodesic_distance, matrix_to_rotvec, rotvec_to_matrix
+from showme.geometry.rotations import geodesic_distance, matrix_to_rotvec, robust_rotation_offset, rotvec_to_matrix
 from showme.geometry.trajectory import apply_alignment_to_poses
 from showme.geometry.transforms import camera_center, make_sim3, make_transform
 from showme.reuse import cache_path, cached
@@ -94,8 +94,6 @@ def robust_model_alignment(model: dict, hand: dict, object_centre=None, outlier_
     that frame (falling back to a sphere fit of the camera centres when the centre is unknown);
     the translation matches the centroids of the camera centres.
     """
-    from showme.geometry.rotations import project_to_rotation
-
     shared = [f for f in model if hand.get(f) is not None]
     if len(shared) < min_shared:
         return None, []
@@ -103,15 +101,7 @@ def robust_model_alignment(model: dict, hand: dict, object_centre=None, outlier_
     H = np.stack([hand[f] for f in shared])
     src, dst = camera_center(M), camera_center(H)
     # per-frame offset: hand_c2w @ model_c2w^T maps model-frame directions to hand-frame ones
-    offsets = np.einsum("nji,njk->nik", H[:, :3, :3], M[:, :3, :3])
-    keep = np.ones(len(shared), bool)
-    for _ in range(3):
-        R = project_to_rotation(offsets[keep].sum(0))
-        dev = np.rad2deg(geodesic_distance(offsets, np.broadcast_to(R, offsets.shape)))
-        new = dev <= max(outlier_factor * np.median(dev[keep]), 5.0)
-        if np.array_equal(new, keep) or new.sum() < min_shared:
-            break
-        keep = new
+    R, keep, _ = robust_rotation_offset(M[:, :3, :3], H[:, :3, :3], outlier_factor, min_shared)
     hand_depth = H[keep][:, 2, 3]
     if depth_scale is not None:
         s = float(depth_scale)

@@ -32,6 +32,11 @@
   (:mod:`showme.poses.features.retrieval`; COLMAP's vocabulary-tree loop detection needs a file from
   the internet). By appearance alone (``loop_prior: none``, or every pair) the sides of a symmetric
   object pair up: matched exhaustively, the textured can's 300 frames made one model 178° off;
+- ``all_pairs_fallback`` (SIFT, sequential matching): when the largest model registers under
+  :data:`AUTO_TRACKS_SHARE` of the frames, every other pair is matched too (on a copy of the database)
+  and the mapper runs again; that model wins when it registers more frames and its rotations agree
+  with the hand's within ``fold_max_rot_deg`` (a symmetric object's sides matched across fold the
+  model onto itself, which the hand's gate on the loop pairs otherwise keeps out);
 - incremental mapping with several models allowed (``mapper: incremental``, the default), or
   COLMAP's global mapper (GLOMAP: rotation averaging, then positions; ``global``), or the global
   one when the incremental one leaves frames out (``both``); the largest model wins; frames it does
@@ -136,7 +141,8 @@ def sfm_features(seq: Sequence, features: str) -> str:
     return RIG_FEATURES if is_static_rig(seq) else VIDEO_FEATURES
 
 
-#: ``tracks: auto`` adds the point tracks when the features alone register fewer than this share of the frames
+#: ``tracks: auto`` adds the point tracks when the features alone register fewer than this share of the frames;
+#: ``all_pairs_fallback`` matches every pair when the sequential and loop pairs register fewer
 AUTO_TRACKS_SHARE = 0.95
 
 
@@ -307,6 +313,14 @@ class SfmSettings(MaskSettings):
         "off", "optical-flow point tracks added to the feature matches (auto: on a video when the features "
         "alone register under 95% of the frames; never on a static multi-camera scene)")
     tracker: dict = setting({}, "the point tracker's settings over its defaults (showme.poses.features.tracks)")
+    all_pairs_fallback: bool = setting(
+        True, "SIFT, sequential matching: when the largest model registers under 95% of the frames, every other "
+        "pair is matched too and the mapper runs again; its model wins when it registers more frames and turns "
+        "as the hand does (fold_max_rot_deg)")
+    fold_max_rot_deg: float = setting(
+        40.0, "all_pairs_fallback: the largest model from every pair is kept only when its rotations agree with "
+        "the hand's within this (median, degrees; with loop_prior hand): a symmetric object's sides matched "
+        "across fold the model onto itself")
 
     def check(self) -> None:
         if self.features not in BACKENDS and self.features != "auto":
@@ -412,6 +426,16 @@ class StructureFromMotion(PoseMethod):
         recs, pairing_used = self._map(seq, db, img_dir, work / "models", len(names), seq_factor, pairing)
         timings["mapping_s"] = time.perf_counter() - t0
         largest = max((r.num_reg_images() for r in recs.values()), default=0)
+        all_pairs = None
+        if (c.all_pairs_fallback and backend.name == "sift" and len(names) > c.exhaustive_max_frames
+                and largest < AUTO_TRACKS_SHARE * len(names)):
+            # the sequential and loop pairs left frames out (a texture-poor object whose sides come back
+            # further apart than the hand's gate lets pairs through): every pair, on a copy of the database
+            all_pairs = self._all_pairs(seq, db, img_dir, work, names, seq_factor, pairing, largest, work_dir,
+                                        timings)
+            if all_pairs is not None:
+                db, recs, pairing_used = all_pairs
+                largest = max((r.num_reg_images() for r in recs.values()), default=0)
         if fallback_tracks and largest < AUTO_TRACKS_SHARE * len(names):
             # auto: the descriptors left frames out (a texture-poor object), so the point tracks are added
             # and the mapper runs again; the model that registers more frames wins
@@ -458,6 +482,7 @@ class StructureFromMotion(PoseMethod):
                 "tracks_file": f"{work.name}/tracks.npz",  # beside the poses file: points and observations
                 "other_models": [{f: T.tolist() for f, T in m.items()} for m in models[1:]],
                 "features": backend.name, "point_tracks": use_tracks, "mask_source": masks.source,
+                "all_pairs": all_pairs is not None,  # the model came from matching every pair (all_pairs_fallback)
                 "contrast_factor": round(seq_factor, 3),  # the thresholds' scale (1: ordinary contrast)
                 "timings": {k: round(v, 2) for k, v in timings.items()}}  # seconds per step
         if not models:
@@ -513,6 +538,76 @@ class StructureFromMotion(PoseMethod):
                 recs = dict(grecs)
                 pairing += ", global mapper"
         return recs, pairing
+
+    def _all_pairs(self, seq: Sequence, db: Path, img_dir: Path, work: Path, names: list[str], seq_factor: float,
+                   pairing: str, registered: int, work_dir, timings: dict):
+        """``all_pairs_fallback``: every pair SIFT-matched on a copy of ``db`` (``database_all.db``; the pairs
+        already there kept) and the mapper run on it. Returns ``(db, models, pairing)`` of the copy when its
+        largest model registers more than ``registered`` frames and agrees with the hand's rotations
+        (:meth:`_fold_disagreement`), else ``None``. Its seconds go to ``timings`` (``all_pairs_*``)."""
+        pycolmap = _import_pycolmap()
+        c = self.conf
+        logger.info("%s [sfm]: %d/%d frames registered from the sequential and loop pairs: matching every pair",
+                    seq.seq_id, registered, len(names))
+        t0 = time.perf_counter()
+        db_all = work / "database_all.db"
+        shutil.copyfile(db, db_all)
+        match = pycolmap.FeatureMatchingOptions()
+        match.use_gpu = False
+        match.num_threads = c.num_threads
+        match.guided_matching = c.guided_matching
+        pycolmap.match_exhaustive(db_all, matching_options=match, device=pycolmap.Device.cpu)
+        timings["all_pairs_match_s"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        recs, label = self._map(seq, db_all, img_dir, work / "models_all", len(names), seq_factor,
+                                pairing + ", every pair")
+        timings["all_pairs_mapping_s"] = time.perf_counter() - t0
+        best = max(recs.values(), key=lambda r: r.num_reg_images(), default=None)
+        if best is None or best.num_reg_images() <= registered:
+            logger.info("%s [sfm]: every pair registers %d frames: the first model kept", seq.seq_id,
+                        0 if best is None else best.num_reg_images())
+            return None
+        disagreement = self._fold_disagreement(seq, names, best, work_dir)
+        if disagreement is not None and disagreement > c.fold_max_rot_deg:
+            logger.info("%s [sfm]: every pair's model (%d frames) turns otherwise than the hand (%.0f°, median): "
+                        "the first model kept", seq.seq_id, best.num_reg_images(), disagreement)
+            return None
+        logger.info("%s [sfm]: every pair's model registers %d frames (hand disagreement %s)", seq.seq_id,
+                    best.num_reg_images(), "unknown" if disagreement is None else f"{disagreement:.1f}°")
+        return db_all, recs, label
+
+    def _fold_disagreement(self, seq: Sequence, names: list[str], rec, work_dir) -> float | None:
+        """The median angle (degrees) between a model's camera rotations, turned into the hand's frame by
+        their robust mean offset, and the hand's (``hand-fixed``, as the loop pairs use it); ``None``
+        without the hand's gate (``loop_prior: none``) or with fewer than 4 frames both have."""
+        from showme.geometry.rotations import robust_rotation_offset
+
+        hand = self._hand_rotations(seq, names, work_dir)
+        if hand is None:
+            return None
+        model = {Path(im.name).stem: np.asarray(im.cam_from_world().matrix())[:3, :3]
+                 for im in rec.images.values() if im.has_pose}
+        both = [(model[n[:-4]], h) for n, h in zip(names, hand) if h is not None and n[:-4] in model]
+        if len(both) < 4:
+            return None
+        _, kept, dev = robust_rotation_offset(np.stack([m for m, _ in both]), np.stack([h for _, h in both]))
+        return float(np.median(dev[kept]))
+
+    def _hand_rotations(self, seq: Sequence, names: list[str], work_dir) -> list | None:
+        """Each frame's rotation (3x3, ``cam_from_obj``) from ``hand-fixed`` (``None`` where the hand was not
+        seen), cached in ``work_dir`` as ``poses_hand-fixed.json``; ``None`` with ``loop_prior: none``."""
+        from showme.poses.run import estimate_poses
+
+        c = self.conf
+        if c.loop_prior != "hand":
+            return None
+        memo = self.__dict__.setdefault("_hand_memo", {})  # without work_dir, one detection per sequence
+        if seq.seq_id not in memo:
+            hand_file = None if work_dir is None else Path(work_dir) / "poses_hand-fixed.json"
+            memo[seq.seq_id] = estimate_poses(seq, "hand-fixed", hand_file,
+                                              {"masks": c.masks, "sleeve_rgb": c.sleeve_rgb, "hand": c.hand})[0]
+        hand = memo[seq.seq_id]
+        return [None if hand.poses.get(n[:-4]) is None else np.asarray(hand.poses[n[:-4]])[:3, :3] for n in names]
 
     def _add_tracks(self, seq: Sequence, db: Path, names: list[str], grey: list[np.ndarray],
                     masks: list[np.ndarray | None], sift: bool, pairing: str, work: Path, timings: dict) -> str:
@@ -623,14 +718,8 @@ class StructureFromMotion(PoseMethod):
             return []
         allowed = None
         if c.loop_prior == "hand":
-            from showme.poses.run import estimate_poses
-
             t0 = time.perf_counter()
-            hand_file = None if work_dir is None else Path(work_dir) / "poses_hand-fixed.json"
-            hand, _ = estimate_poses(seq, "hand-fixed", hand_file,
-                                     {"masks": c.masks, "sleeve_rgb": c.sleeve_rgb, "hand": c.hand})
-            rot = [None if hand.poses.get(n[:-4]) is None else np.asarray(hand.poses[n[:-4]])[:3, :3] for n in names]
-            allowed = orientation_agrees(rot, c.loop_max_rot_deg)
+            allowed = orientation_agrees(self._hand_rotations(seq, names, work_dir), c.loop_max_rot_deg)
             timings["loop_prior_s"] = time.perf_counter() - t0
         if c.loop_pairs < 0:  # every pair the hand's gate allows (the settings check asks for the gate)
             return allowed_pairs(allowed, c.overlap)
