@@ -9,7 +9,8 @@ texture class; then, for `sdf`, the rotation error of its input poses before and
 refinement. With GT poses the meshes are scored as they are (align none); with estimated poses
 after the trajectory's alignment to GT refined by ICP (align icp), as the paper did. A strict
 visual hull (vh with alpha = 0) is printed as a reference row, and with GT poses `sdf` also
-runs without its pose refinement (`sdf-fixed`), since exact poses need none; `--methods sdf-decay` is
+runs without its pose refinement (`sdf-fixed`), since exact poses need none; a method may carry settings
+as `--set` reads them (`sdf:pose_pass_iterations=500`, its meshes in a folder of that name); `--methods sdf-decay` is
 `sdf` with its carving after the pose pass decaying its step as the carving without a pass does. With --robovision, the three real
 scenes of ../shared/data/robovision are reconstructed from their calibration (masks splatted
 from the reference cloud) and scored against the reference at 1 and 2 mm.
@@ -41,16 +42,31 @@ SHARED = Path(__file__).resolve().parents[2] / "shared"
 PROFILES: list[tuple[str, str, str, dict]] = []
 
 
+def split_methods(text: str) -> list[str]:
+    """``--methods`` at its commas outside brackets (a setting's value may be a list: ``sdf:stages=[[192,500,0]]``)."""
+    out, depth, start = [], 0, 0
+    for i, ch in enumerate(text):
+        depth += {"[": 1, "]": -1}.get(ch, 0)
+        if ch == "," and depth == 0:
+            out.append(text[start:i])
+            start = i + 1
+    return out + [text[start:]]
+
+
 def run_one(seq, poses, source, name, out_dir, masks):
     from showme.errors import ShowmeError
     from showme.recon.profile import profiling_enabled
     from showme.recon.run import reconstruct, settings_path
 
+    from showme.cli import _parse_settings
+
     out = out_dir / source / name / f"{seq.seq_id}.ply"
+    method, *settings = name.split(":")  # METHOD:key=value:... as --set reads them
     try:
         t0 = time.time()
         # a method, or a preset of one (`showme methods`); --profile computes every mesh again
-        reconstruct(seq, poses, name, out=out, masks=masks, force=profiling_enabled())
+        reconstruct(seq, poses, method, out=out, masks=masks, force=profiling_enabled(),
+                    conf=_parse_settings(settings))
         rec = json.loads(settings_path(out).read_text())
         if rec.get("info", {}).get("profile_s"):
             PROFILES.append((name, source, seq.seq_id, rec["info"]["profile_s"]))
@@ -103,7 +119,7 @@ def synthetic(args) -> dict:
         print(f"  {seq.seq_id} {seq.meta.get('object')}: views within {view_spread_deg(seq):.0f} deg of their "
               f"mean direction", flush=True)
     out_dir = Path(args.out)
-    methods = args.methods.split(",")
+    methods = split_methods(args.methods)
     results = defaultdict(dict)  # (source, method) -> seq -> record
     refinement = defaultdict(list)
     for source in args.poses.split(","):
@@ -124,7 +140,7 @@ def synthetic(args) -> dict:
                 results[(source, name)][seq.seq_id] = res
                 print(f"  {seq.seq_id} {source:8s} {name:9s} F@5mm {res['fscore_5mm']:6.1f} F@2mm "
                       f"{res['fscore_2mm']:6.1f} {res['seconds'] or 0:6.0f} s", flush=True)
-                if name == "sdf" and rec is not None and rec.get("refined_poses"):
+                if name.split(":")[0] == "sdf" and rec is not None and rec.get("refined_poses"):
                     refined = read_poses(refined_poses_path(mesh)).poses
                     pair = (rotation_error(poses.poses, seq, poses.metric_scale),
                             rotation_error(refined, seq, poses.metric_scale))
@@ -240,7 +256,7 @@ def main() -> None:
     if PROFILES:
         report["profile"] = print_profile()
     if args.robovision:
-        report["robovision"] = robovision(Path(args.robovision), args.methods.split(","), Path(args.out))
+        report["robovision"] = robovision(Path(args.robovision), split_methods(args.methods), Path(args.out))
     Path(args.out).mkdir(parents=True, exist_ok=True)
     (Path(args.out) / "results.json").write_text(json.dumps(report, indent=1, default=str))
 
