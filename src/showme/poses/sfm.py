@@ -116,6 +116,22 @@ def dilated_mask(mask: np.ndarray, kernel: np.ndarray, grey: np.ndarray | None =
     return grown.astype(np.uint8)
 
 
+def robust_adjustment(rec, scale_px: float, refine_focal: bool, num_threads: int) -> None:
+    """One bundle adjustment of the COLMAP reconstruction ``rec`` (in place) with a Cauchy loss of scale
+    ``scale_px`` pixels on the reprojection errors, the principal point and distortion held (the focal
+    length too unless ``refine_focal``)."""
+    pycolmap = _import_pycolmap()
+    opts = pycolmap.BundleAdjustmentOptions()
+    opts.refine_focal_length = bool(refine_focal)
+    opts.refine_principal_point = False
+    opts.refine_extra_params = False
+    opts.print_summary = False
+    opts.ceres.loss_function_type = pycolmap.LossFunctionType.CAUCHY
+    opts.ceres.loss_function_scale = float(scale_px)
+    opts.ceres.solver_options.num_threads = num_threads
+    pycolmap.bundle_adjustment(rec, opts)
+
+
 def is_static_rig(seq: Sequence) -> bool:
     """Whether ``seq`` is a static multi-camera scene (per-frame intrinsics, and neither masks, depth nor a
     ``seg/`` folder): a few calibrated views around a still object, not a video of a hand turning it."""
@@ -317,6 +333,9 @@ class SfmSettings(MaskSettings):
         True, "SIFT, sequential matching: when the largest model registers under 95% of the frames, every other "
         "pair is matched too and the mapper runs again; its model wins when it registers more frames and turns "
         "as the hand does (fold_max_rot_deg)")
+    robust_ba_px: float = setting(
+        0.5, "a last bundle adjustment of every model with a Cauchy loss of this scale, pixels (0: none): "
+        "COLMAP's global adjustments use squared errors, which a few wrong observations bend")
     fold_max_rot_deg: float = setting(
         40.0, "all_pairs_fallback: the largest model from every pair is kept only when its rotations agree with "
         "the hand's within this (median, degrees; with loop_prior hand): a symmetric object's sides matched "
@@ -451,6 +470,11 @@ class StructureFromMotion(PoseMethod):
                 recs, pairing_used, use_tracks = recs2, pairing2, True
         pairing = pairing_used
         del track_grey, track_masks
+        if c.robust_ba_px > 0 and recs:
+            t0 = time.perf_counter()
+            for rec in recs.values():
+                robust_adjustment(rec, c.robust_ba_px, c.refine_focal, c.num_threads)
+            timings["robust_ba_s"] = time.perf_counter() - t0
         models, centres, depth_scales, cameras, focal_stds, tracks = [], [], [], [], [], []
         for rec in (recs or {}).values():
             poses = {}
