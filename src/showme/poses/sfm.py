@@ -59,6 +59,7 @@ import numpy as np
 from showme.data.poses_file import PosesFile
 from showme.data.sequence import Sequence
 from showme.errors import ShowmeError
+from showme.geometry.rotations import robust_rotation_offset
 from showme.geometry.transforms import make_transform
 from showme.log import logger, progress
 from showme.outputs import write_text
@@ -576,11 +577,7 @@ class StructureFromMotion(PoseMethod):
         t0 = time.perf_counter()
         db_all = work / "database_all.db"
         shutil.copyfile(db, db_all)
-        match = pycolmap.FeatureMatchingOptions()
-        match.use_gpu = False
-        match.num_threads = c.num_threads
-        match.guided_matching = c.guided_matching
-        pycolmap.match_exhaustive(db_all, matching_options=match, device=pycolmap.Device.cpu)
+        pycolmap.match_exhaustive(db_all, matching_options=self._sift_matching(), device=pycolmap.Device.cpu)
         timings["all_pairs_match_s"] = time.perf_counter() - t0
         t0 = time.perf_counter()
         recs, label = self._map(seq, db_all, img_dir, work / "models_all", len(names), seq_factor,
@@ -600,12 +597,19 @@ class StructureFromMotion(PoseMethod):
                     best.num_reg_images(), "unknown" if disagreement is None else f"{disagreement:.1f}°")
         return db_all, recs, label
 
+    def _sift_matching(self):
+        """COLMAP's SIFT matching options of every SIFT match ``sfm`` makes: on the CPU, ``num_threads``,
+        ``guided_matching``."""
+        match = _import_pycolmap().FeatureMatchingOptions()
+        match.use_gpu = False
+        match.num_threads = self.conf.num_threads
+        match.guided_matching = self.conf.guided_matching
+        return match
+
     def _fold_disagreement(self, seq: Sequence, names: list[str], rec, work_dir) -> float | None:
         """The median angle (degrees) between a model's camera rotations, turned into the hand's frame by
         their robust mean offset, and the hand's (``hand-fixed``, as the loop pairs use it); ``None``
         without the hand's gate (``loop_prior: none``) or with fewer than 4 frames both have."""
-        from showme.geometry.rotations import robust_rotation_offset
-
         hand = self._hand_rotations(seq, names, work_dir)
         if hand is None:
             return None
@@ -703,10 +707,7 @@ class StructureFromMotion(PoseMethod):
             renumber_images(db, names)
         timings["extract_s"] = time.perf_counter() - t0
         t0 = time.perf_counter()
-        match = pycolmap.FeatureMatchingOptions()
-        match.use_gpu = False
-        match.num_threads = c.num_threads
-        match.guided_matching = c.guided_matching
+        match = self._sift_matching()
         if len(names) <= c.exhaustive_max_frames:
             pycolmap.match_exhaustive(db, matching_options=match, device=pycolmap.Device.cpu)
         else:
