@@ -21,6 +21,7 @@ extraction), and the mean seconds of each part per method are printed after the 
 
 Run: .venv/bin/python benchmarks/bench_recon.py [DATA] [--out OUT] [--methods vh,fdr,sdf]
          [--poses gt,hybrid] [--sequences all|ID,ID,...] [--robovision [DIR]] [--no-synth] [--profile]
+         [--no-reference]
 """
 
 from __future__ import annotations
@@ -123,8 +124,8 @@ def synthetic(args) -> dict:
     results = defaultdict(dict)  # (source, method) -> seq -> record
     refinement = defaultdict(list)
     for source in args.poses.split(","):
-        names = (["vh-strict"] if source == "gt" else []) + methods
-        if source == "gt" and "sdf" in methods:
+        names = (["vh-strict"] if source == "gt" and not args.no_reference else []) + methods
+        if source == "gt" and "sdf" in methods and not args.no_reference:
             names.append("sdf-fixed")  # exact poses need no refinement
         for seq in seqs:
             if source == "gt":
@@ -245,6 +246,8 @@ def main() -> None:
     ap.add_argument("--sequences", default="all")
     ap.add_argument("--robovision", nargs="?", const=str(SHARED / "data" / "robovision"), default=None)
     ap.add_argument("--no-synth", action="store_true")
+    ap.add_argument("--no-reference", action="store_true",
+                    help="with GT poses, leave out the reference rows (vh-strict, sdf-fixed)")
     ap.add_argument("--profile", action="store_true",
                     help="time each part of the optimised methods' loop (every mesh computed again) and print the table")
     args = ap.parse_args()

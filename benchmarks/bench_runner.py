@@ -69,7 +69,7 @@ def demo() -> Path:
         raise SystemExit("showme demo failed")
     print(f"   showme demo: {dt:.0f} s wall on this machine (target: under 300 s on 2 cores)")
     for line in res.stdout.splitlines():
-        if line.strip().startswith(("gt ", "sfm ", "hand-fixed ", "hybrid ", "gt+", "sfm+", "hand-fixed+", "hybrid+")):
+        if line.strip().startswith(("gt ", "sfm ", "hand-fixed ", "hybrid ", "gt+", "sfm+", "hand-fixed+", "hybrid+", "Headline")):
             print("   " + line.strip())
     return out / "run" / "report" / "index.html"
 

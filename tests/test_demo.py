@@ -17,12 +17,14 @@ def test_demo_runs_the_pipeline_and_writes_the_report(tmp_path):
     assert set(res["poses"]) == {"gt", "sfm", "hand-fixed", "hybrid"}
     assert res["poses"]["hybrid"]["Detection (%)"] == 100.0 and res["poses"]["gt"]["Rot. err. (°)"] < 1e-6
     assert res["poses"]["hand-fixed"]["MPJPE (mm)"] is not None  # the detector's keypoints were scored
-    # stage 2: the visual hull from every pose source and fdr from the hybrid's poses, scored
-    assert set(res["recon"]) == {"gt+vh", "sfm+vh", "hand-fixed+vh", "hybrid+vh", "hybrid+fdr"}
+    # stage 2: the visual hull from every pose source and the best route, sdf from the hybrid's poses, scored
+    assert set(res["recon"]) == {"gt+vh", "sfm+vh", "hand-fixed+vh", "hybrid+vh", "hybrid+sdf"}
     assert 30 < res["recon"]["gt+vh"]["F@5mm (%)"] <= 100
-    # fdr from the hybrid's poses: 82.9 measured (2026-12-17), above the visual hull from the same poses (60.7)
-    assert 70 < res["recon"]["hybrid+fdr"]["F@5mm (%)"] <= 100
-    assert res["recon"]["hybrid+fdr"]["F@5mm (%)"] > res["recon"]["hybrid+vh"]["F@5mm (%)"] + 10
+    # sdf from the hybrid's poses: 80.8 measured (2026-12-23), above the visual hull from the same poses (60.6)
+    assert 70 < res["recon"]["hybrid+sdf"]["F@5mm (%)"] <= 100
+    assert res["recon"]["hybrid+sdf"]["F@5mm (%)"] > res["recon"]["hybrid+vh"]["F@5mm (%)"] + 10
+    assert res["headline"]["route"] == "hybrid+sdf"
+    assert res["headline"]["F@5mm (%)"] == res["recon"]["hybrid+sdf"]["F@5mm (%)"]
     # the HTML report exists with its tables and images
     page = (tmp_path / "out" / "run" / "report" / "index.html").read_text()
     assert 'id="table2"' in page and 'id="table3"' in page

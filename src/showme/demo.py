@@ -5,9 +5,9 @@
 3. runs the benchmark runner on it (``showme bench``): stage 1 with ``gt`` (the oracle), ``sfm``,
    ``hand-fixed`` and the best estimator, ``hybrid``, each scored against the GT poses (and the
    detector's keypoints against the GT keypoints); stage 2 with the visual hull baseline ``vh`` from
-   every pose source, and the best reconstruction method, ``fdr``, from the ``hybrid`` poses; every
-   mesh scored against the GT scan (stage 1 and the ``vh`` cells one a core, each on one thread: they
-   are mostly one-threaded; then the best method's cell alone, on every core);
+   every pose source, and the project's best route, ``sdf`` from the ``hybrid`` poses; every mesh
+   scored against the GT scan (stage 1 and the ``vh`` cells one a core, each on one thread: they are
+   mostly one-threaded; then the best method's cell alone, on every core);
 4. writes the report (``showme report``: the paper's tables and figures, an HTML page) and prints its
    path and the headline numbers.
 Everything lands in ``OUT``: ``data/``, ``run/`` (the results database, cache and report) and
@@ -22,7 +22,7 @@ import time
 from pathlib import Path
 
 BEST_POSES = "hybrid"
-BEST_RECON = "fdr"
+BEST_RECON = "sdf"
 DEMO_POSES = ("gt", "sfm", "hand-fixed", BEST_POSES)
 
 
@@ -94,6 +94,12 @@ def run_demo(out: str | Path = "demo_out", frames: int = 90, seed: int = 0, work
         _say(f"   {k:16s} Rec. rate {_fmt(r['Rec. rate (%)'], '%', 0)}, F@5mm {_fmt(r['F@5mm (%)'], '%')}, "
              f"F@2mm {_fmt(r['F@2mm (%)'], '%')}, Acc.† {_fmt(r['Acc.† (cm)'], ' cm', 2)}, "
              f"Comp.† {_fmt(r['Comp.† (cm)'], ' cm', 2)}, {_fmt(r['Time / seq. (s)'], ' s', 0)}")
+    best_key = f"{BEST_POSES}+{BEST_RECON}"
+    best_row = results["recon"].get(best_key, {})
+    results["headline"] = {"route": best_key, "F@5mm (%)": best_row.get("F@5mm (%)"),
+                           "F@2mm (%)": best_row.get("F@2mm (%)")}
+    _say(f"\n   Headline, the best estimated route ({BEST_POSES} poses, then {BEST_RECON}): F@5mm "
+         f"{_fmt(best_row.get('F@5mm (%)'), '%')}, F@2mm {_fmt(best_row.get('F@2mm (%)'), '%')} against the GT scan")
     results["seconds"] = round(time.time() - t0, 1)
     results["seconds_bench"] = round(t_bench, 1)
     (out / "demo_results.json").write_text(json.dumps(results, indent=1, default=float))

@@ -363,7 +363,6 @@ def test_contour_erosion_keeps_the_pixels_inside_the_edge_and_not_the_frame_bord
     assert kept[:, :44].all() and not kept[:, 44:].any()
 
 
-
 def _extract(db, image_dir, names, threads):
     import pycolmap
 
