@@ -62,3 +62,26 @@ def test_zero_grad_drops_the_gradients_of_a_step_not_taken():
     opt.zero_grad()
     opt.step()
     assert torch.equal(table.weight, torch.zeros(5, 1))
+
+
+@pytest.mark.parametrize("count", [8, 64, 6000])
+def test_flagged_rows_are_the_true_entries_in_order(count):
+    from showme.recon.row_tables import flagged_rows
+
+    g = torch.Generator().manual_seed(count)
+    for share in (0.0, 0.01, 0.3, 1.0):
+        flags = torch.rand(count, generator=g) < share
+        assert torch.equal(flagged_rows(flags), flags.nonzero().squeeze(1))
+    flags = torch.zeros(count, dtype=torch.bool)
+    flags[[0, count - 1]] = True  # the first and the last entry, in the first and the last word
+    assert flagged_rows(flags).tolist() == [0, count - 1]
+
+
+def test_row_adam_on_a_table_whose_length_is_not_whole_words():
+    table = RowTable(torch.zeros(13, 1))  # 13 rows: the flags are padded to 16
+    opt = RowAdam([{"params": [table], "lr": 0.1}])
+    table(torch.tensor([12, 3, 12])).sum().backward()
+    opt.step()
+    moved = (table.weight[:, 0] != 0).nonzero().squeeze(1).tolist()
+    assert moved == [3, 12]
+    assert torch.allclose(table.weight[[3, 12], 0], torch.tensor([-0.1, -0.1]))

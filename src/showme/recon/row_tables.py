@@ -140,19 +140,33 @@ class RowAdam:
     def _summed_rows(self, idx, vals, count: int):
         """``(rows, values)``: the distinct row indices ``R`` (ascending) among the ``N`` indices ``idx``
         and the sums of their ``N x C`` values ``vals`` (``R x C``). The distinct rows are flagged in a
-        ``count``-long array (no sort), and each entry finds its row's slot through a lookup table;
-        both arrays are kept between steps (one pair per table length and device)."""
+        ``count``-long array (no sort; padded to whole 8-byte words, see :func:`flagged_rows`), and each
+        entry finds its row's slot through a lookup table; both arrays are kept between steps (one pair
+        per table length and device)."""
         import torch
 
         work = self._work.get((count, idx.device))
         if work is None:
-            work = self._work[(count, idx.device)] = (torch.zeros(count, dtype=torch.bool, device=idx.device),
+            padded = -(-count // 8) * 8
+            work = self._work[(count, idx.device)] = (torch.zeros(padded, dtype=torch.bool, device=idx.device),
                                                       torch.zeros(count, dtype=torch.long, device=idx.device))
         flags, slot = work
         flags[idx] = True
-        rows = flags.nonzero().squeeze(1)
+        rows = flagged_rows(flags)
         flags[rows] = False
         slot[rows] = torch.arange(len(rows), device=idx.device)
         summed = torch.zeros((len(rows), vals.shape[1]), dtype=vals.dtype, device=vals.device)
         summed.index_add_(0, slot[idx], vals)
         return rows, summed
+
+
+def flagged_rows(flags):
+    """The indices (ascending, long) of the ``True`` entries of a contiguous bool tensor whose length is
+    a multiple of 8: first the 8-byte words that hold any (a scan of an eighth as many elements, what a
+    table of millions of rows of which a step touches a few percent wants), then the entries within
+    those words. The same answer as ``flags.nonzero().squeeze(1)``."""
+    import torch
+
+    words = flags.view(torch.int64).nonzero().squeeze(1)
+    within = flags.view(-1, 8).index_select(0, words).nonzero()
+    return words[within[:, 0]] * 8 + within[:, 1]
