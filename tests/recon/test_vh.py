@@ -5,7 +5,7 @@ import torch
 from showme.errors import ShowmeError
 from showme.masks.distance import signed_distance_image
 from showme.recon.silhouettes import SilhouetteStack
-from showme.recon.vh import VisualHull, hull_values
+from showme.recon.vh import VisualHull, find_box, hull_values, robust_hull_field, robust_hull_fields
 from showme.recon.views import View, ViewSet
 
 from .conftest import RADIUS, box_surface_distance
@@ -45,6 +45,21 @@ def test_vh_keeps_a_point_outside_one_silhouette_only_when_alpha_allows(sphere_v
     tolerant = float(hull_values(stack, point, alpha=1, beta=1)[0])
     assert strict < 0 < tolerant
     assert tolerant == pytest.approx(RADIUS, abs=0.005)  # the field is a distance to the silhouette, metres
+
+
+def test_hull_fields_of_several_tolerances_are_each_the_field_alone(sphere_views):
+    # one view's mask cut in half, so that the tolerances give different hulls
+    views = [View(v.fid, v.K, v.cam_from_obj, v.classes.copy()) for v in sphere_views.views]
+    views[0].classes[:, : views[0].classes.shape[1] // 2] = 0
+    stack = SilhouetteStack(views, torch.device("cpu"))
+    lo, hi = find_box(stack, ViewSet("shape", views), 3, 6)
+    alphas = [0, 1, 3]
+    together = robust_hull_fields(stack, lo, hi, 64, 16, alphas, 6)
+    for alpha, f in zip(alphas, together):
+        alone = robust_hull_field(stack, lo, hi, 64, 16, alpha, 6)
+        assert f.values.shape == alone.values.shape and f.voxel == alone.voxel
+        assert np.allclose(f.values, alone.values, atol=1e-6)
+    assert (together[0].values > 0).sum() < (together[1].values > 0).sum()  # the cut view carves the strict hull
 
 
 def test_vh_errors_when_the_silhouettes_do_not_intersect(sphere_views):

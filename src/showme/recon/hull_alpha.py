@@ -51,7 +51,7 @@ def select_alpha(stack, views, lo, hi, beta: int, fractions=DEFAULT_FRACTIONS, r
                  sample_views: int = 24) -> tuple[int, dict]:
     """The hull tolerance (a number of views) whose silhouettes best match the masks, and the IoU of
     each candidate fraction of the views (``{fraction: iou}``)."""
-    from showme.recon.vh import robust_hull_field
+    from showme.recon.vh import robust_hull_fields
 
     n = len(views)
     pick = np.linspace(0, n - 1, min(sample_views, n)).round().astype(int)
@@ -59,11 +59,11 @@ def select_alpha(stack, views, lo, hi, beta: int, fractions=DEFAULT_FRACTIONS, r
     scores, counts = {}, {}
     for frac in fractions:
         alpha = int(n * frac)
-        if alpha in counts.values():
-            continue
-        f = robust_hull_field(stack, lo, hi, resolution, min(32, resolution), alpha, beta)
+        if alpha not in counts.values():
+            counts[frac] = alpha
+    fields = robust_hull_fields(stack, lo, hi, resolution, min(32, resolution), list(counts.values()), beta)
+    for frac, f in zip(counts, fields):
         scores[frac] = hull_silhouette_iou(f.values > 0, f.lo, f.voxel, sample)
-        counts[frac] = alpha
     best = max(scores, key=lambda k: (round(scores[k], 4), -k))
     logger.info("%s: hull tolerance %d views (%.1f%%), silhouette IoU %s", views.sequence, counts[best],
                 100 * best, " ".join(f"{100 * k:.1f}%:{v:.4f}" for k, v in scores.items()))

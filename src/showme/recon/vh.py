@@ -53,20 +53,38 @@ def hull_values(stack: SilhouetteStack, points, alpha: int, beta: int, unseen_ou
     ``unseen_outside``: a view that does not see a point (outside its image) counts as putting it
     outside the silhouette, instead of abstaining (used to bound the region: see :func:`find_box`).
     """
+    return hull_values_per_alpha(stack, points, [alpha], beta, unseen_outside)[0]
+
+
+def hull_values_per_alpha(stack: SilhouetteStack, points, alphas: list[int], beta: int,
+                          unseen_outside: bool = False) -> list:
+    """:func:`hull_values` for each tolerance of ``alphas`` (a list of ``M`` torch values each), from
+    one evaluation of the views' distances at the points."""
     import torch
 
     d = stack.distances(points)  # V,M
     if unseen_outside:
         d = torch.where(torch.isfinite(d), d, torch.full_like(d, OUT_OF_VIEW))
     seen = torch.isfinite(d).sum(0)
-    k = min(alpha + 1, d.shape[0])
-    val = torch.kthvalue(d, k, dim=0).values
-    return torch.where((seen >= max(beta, k)) & torch.isfinite(val), val, torch.full_like(val, OUT_OF_VIEW))
+    out = []
+    for alpha in alphas:
+        k = min(alpha + 1, d.shape[0])
+        val = torch.kthvalue(d, k, dim=0).values
+        out.append(torch.where((seen >= max(beta, k)) & torch.isfinite(val), val, torch.full_like(val, OUT_OF_VIEW)))
+    return out
 
 
 def robust_hull_field(stack: SilhouetteStack, lo: np.ndarray, hi: np.ndarray, resolution: int, coarse: int,
                       alpha: int, beta: int, unseen_outside: bool = False) -> HullField:
     """The hull field over the box ``lo..hi`` with ``resolution`` cells along its longest side."""
+    return robust_hull_fields(stack, lo, hi, resolution, coarse, [alpha], beta, unseen_outside)[0]
+
+
+def robust_hull_fields(stack: SilhouetteStack, lo: np.ndarray, hi: np.ndarray, resolution: int, coarse: int,
+                       alphas: list[int], beta: int, unseen_outside: bool = False) -> list[HullField]:
+    """:func:`robust_hull_field` for each tolerance of ``alphas``, the distances of each level
+    evaluated once at the union of the fields' bands (the bands of nearby tolerances mostly
+    coincide); each field has the values it would have alone."""
     import torch
     import torch.nn.functional as F
 
@@ -76,16 +94,23 @@ def robust_hull_field(stack: SilhouetteStack, lo: np.ndarray, hi: np.ndarray, re
     voxel = voxel_fine * 2 ** levels
     shape = tuple(int(c) + 1 for c in cells_coarse)
     pts = Lattice(tuple(np.asarray(lo, float).tolist()), voxel, shape).points().reshape(-1, 3).to(stack.device)
-    values = hull_values(stack, pts, alpha, beta, unseen_outside).reshape(shape)
+    fields = [v.reshape(shape) for v in hull_values_per_alpha(stack, pts, alphas, beta, unseen_outside)]
     for _ in range(levels):
-        up = tuple(2 * (n - 1) + 1 for n in values.shape)
-        values = F.interpolate(values[None, None], size=up, mode="trilinear", align_corners=True)[0, 0]
+        up = tuple(2 * (n - 1) + 1 for n in fields[0].shape)
+        fields = [F.interpolate(v[None, None], size=up, mode="trilinear", align_corners=True)[0, 0] for v in fields]
         voxel /= 2
-        band = (values.abs() < math.sqrt(3) * voxel).nonzero()  # interpolation error bound
-        if len(band):
-            p = band.float() * voxel + torch.as_tensor(lo, dtype=torch.float32, device=values.device)
-            values[band[:, 0], band[:, 1], band[:, 2]] = hull_values(stack, p, alpha, beta, unseen_outside)
-    return HullField(values.cpu().numpy(), np.asarray(lo, dtype=np.float64), voxel)
+        bands = [v.abs() < math.sqrt(3) * voxel for v in fields]  # interpolation error bound
+        union = bands[0].clone()
+        for b in bands[1:]:
+            union |= b
+        cells = union.nonzero()
+        if len(cells):
+            p = cells.float() * voxel + torch.as_tensor(lo, dtype=torch.float32, device=fields[0].device)
+            for v, b, new in zip(fields, bands, hull_values_per_alpha(stack, p, alphas, beta, unseen_outside)):
+                own = b[cells[:, 0], cells[:, 1], cells[:, 2]]
+                c = cells[own]
+                v[c[:, 0], c[:, 1], c[:, 2]] = new[own]
+    return [HullField(v.cpu().numpy(), np.asarray(lo, dtype=np.float64), voxel) for v in fields]
 
 
 def find_box(stack: SilhouetteStack, views: ViewSet, alpha: int, beta: int, coarse: int = 48, grow: int = 2,
