@@ -133,7 +133,7 @@ def test_the_help_lists_the_registry(tmp_path):
     for text in ("hybrid-depthmasks", "sfm-real-dark", "verify_min_inlier_ratio=0.5", "hand-smooth"):
         assert text in r.output, text
     r = runner.invoke(app, ["reconstruct", "--help"], terminal_width=200)
-    assert "sdf-fixed" in r.output and "pose_pass_iterations=1000" in r.output
+    assert "sdf-fixed" in r.output and "pose_pass_iterations=500" in r.output
 
 
 @pytest.fixture

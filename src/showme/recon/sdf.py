@@ -43,7 +43,7 @@ from showme.settings import redefault, setting
 @dataclass(frozen=True)
 class SdfSettings(GridSurfaceSettings):
     owner: ClassVar[str] = "sdf"
-    stages: list = redefault(GridSurfaceSettings, "stages", [[192, 1000, 0.0]])
+    stages: list = redefault(GridSurfaceSettings, "stages", [[192, 700, 0.0]])
     colour_model: Literal["view_sh", "shaded"] = redefault(GridSurfaceSettings, "colour_model", "shaded")
     init_redistance: bool = redefault(GridSurfaceSettings, "init_redistance", True)
     alpha_init: float | Literal["auto"] = redefault(GridSurfaceSettings, "alpha_init", "auto")
@@ -62,7 +62,7 @@ class SdfSettings(GridSurfaceSettings):
     lr_sharpness: float = setting(0.02, "learning rate of the opacity transition's sharpness")
     init_sharpness: float = setting(0.5, "the opacity transition's start, per voxel (then learned)")
     w_mask: float = setting(0.5, "weight of the mask loss")
-    pose_pass_iterations: int = setting(1000, "iterations of the pose pass (0: no pass)")
+    pose_pass_iterations: int = setting(500, "iterations of the pose pass (0: no pass)")
     pose_pass: dict = setting({"fine_samples": 16, "window_voxels": 4.0, "lr_sdf": 0.05, "lr_decay": 1.0,
                                "w_eikonal": 0.1, "reg_points": "random", "init_sharpness": 2.0},
                               "settings of the pose pass (a narrow window, a sharp start, small SDF steps)")
@@ -82,12 +82,15 @@ class NeuSGrid(GridSurfaceMethod):
     times_its_render = True
     Settings = SdfSettings
     presets = {
-        "fixed": {"refine_poses": False},  # no pose refinement (exact poses need none)
+        # no pose refinement (exact poses need none); one stage of 1000 (the pose pass's 500 + 700 are measured
+        # against 1000 + 1000, not the carving alone)
+        "fixed": {"refine_poses": False, "stages": [[192, 1000, 0.0]]},
         # the carving after the pose pass with the configuration's step decay (to a tenth), not a constant step
         "decay": {"carving_after_pass": {}},
         # what `showme run` uses (benchmarks/bench_run.py): one stage with the pose pass's narrow window and
         # small steps, the poses refined in it; the defaults (that pass, then the carving) take twice as long
-        "video": {**SdfSettings().pose_pass, "init_band_voxels": 4.0, "pose_pass_iterations": 0},
+        "video": {**SdfSettings().pose_pass, "init_band_voxels": 4.0, "pose_pass_iterations": 0,
+                  "stages": [[192, 1000, 0.0]]},
     }
 
     def stage_plan(self) -> list:
