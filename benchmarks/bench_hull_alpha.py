@@ -14,23 +14,13 @@ import time
 import numpy as np
 
 
-def one_at_a_time(stack, views, lo, hi, beta, fractions, resolution=96, sample_views=24):
-    """select_alpha's scores with each candidate hull computed alone (the way before)."""
-    from showme.recon.hull_alpha import hull_silhouette_iou
-    from showme.recon.vh import robust_hull_field
+def one_at_a_time(fields_together):
+    """``robust_hull_fields`` computed the way before: each tolerance's hull on its own."""
 
-    n = len(views)
-    pick = np.linspace(0, n - 1, min(sample_views, n)).round().astype(int)
-    sample = [views.views[i] for i in pick]
-    scores, counts = {}, {}
-    for frac in fractions:
-        alpha = int(n * frac)
-        if alpha in counts.values():
-            continue
-        f = robust_hull_field(stack, lo, hi, resolution, min(32, resolution), alpha, beta)
-        scores[frac] = hull_silhouette_iou(f.values > 0, f.lo, f.voxel, sample)
-        counts[frac] = alpha
-    return scores
+    def fields(stack, lo, hi, resolution, coarse, alphas, beta, unseen_outside=False):
+        return [fields_together(stack, lo, hi, resolution, coarse, [a], beta, unseen_outside)[0] for a in alphas]
+
+    return fields
 
 
 def main() -> None:
@@ -43,10 +33,14 @@ def main() -> None:
     import torch
 
     from showme.data import open_sequence
-    from showme.recon.hull_alpha import DEFAULT_FRACTIONS, select_alpha
+    from showme.recon import vh
+    from showme.recon.hull_alpha import select_alpha
     from showme.recon.silhouettes import SilhouetteStack
     from showme.recon.vh import VisualHull, find_box
     from showme.recon.views import load_views
+
+    together = vh.robust_hull_fields
+    variants = {"one at a time": one_at_a_time(together), "together": together}
 
     torch.set_num_threads(args.threads)
     for path in args.sequences:
@@ -55,18 +49,21 @@ def main() -> None:
         stack = SilhouetteStack(views.views, torch.device("cpu"))
         alpha, beta = VisualHull().thresholds(len(views))
         lo, hi = find_box(stack, views, alpha, beta)
-        times = {"one at a time": [], "together": []}
+        times = {k: [] for k in variants}
+        scores = {}
         for _ in range(args.repeats):
-            t = time.perf_counter()
-            before = one_at_a_time(stack, views, lo, hi, beta, DEFAULT_FRACTIONS)
-            times["one at a time"].append(time.perf_counter() - t)
-            t = time.perf_counter()
-            _, after = select_alpha(stack, views, lo, hi, beta)
-            times["together"].append(time.perf_counter() - t)
-        same = before.keys() == after.keys() and all(abs(before[k] - after[k]) < 1e-9 for k in before)
+            for name, fn in variants.items():
+                vh.robust_hull_fields = fn  # select_alpha looks it up when called
+                t = time.perf_counter()
+                scores[name] = select_alpha(stack, views, lo, hi, beta)
+                times[name].append(time.perf_counter() - t)
+        vh.robust_hull_fields = together
+        (a_alpha, before), (b_alpha, after) = scores["one at a time"], scores["together"]
+        same = (a_alpha == b_alpha and before.keys() == after.keys()
+                and all(abs(before[k] - after[k]) < 1e-9 for k in before))
         a, b = (float(np.mean(v)) for v in times.values())
         print(f"{seq.seq_id} ({len(views)} views): one at a time {a:.2f} s, together {b:.2f} s "
-              f"(ratio {b / a:.2f}); IoU per candidate the same: {same}", flush=True)
+              f"(ratio {b / a:.2f}); the same choice and IoU per candidate: {same}", flush=True)
 
 
 if __name__ == "__main__":

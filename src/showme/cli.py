@@ -39,13 +39,30 @@ def _interrupt_in_a_finaliser(unraisable) -> None:
     sys.__unraisablehook__(unraisable)
 
 
+_interrupt_seen = [False]
+
+
+def _on_interrupt(signum, frame):
+    """SIGINT: remembered, then raised as Python's default handler does."""
+    _interrupt_seen[0] = True
+    raise KeyboardInterrupt
+
+
 def _friendly(fn):
     """Turn a ShowmeError into a one-line message on stderr and exit code 2; an interrupt into one line
-    and exit code 130."""
+    and exit code 130, also when a library caught the interrupt and failed otherwise after it (trimesh
+    keeps an exception raised while it imports an optional part and fails when that part is used)."""
 
     @wraps(fn)
     def wrapper(*args, **kwargs):
+        import signal
+        import threading
+
         sys.unraisablehook = _interrupt_in_a_finaliser
+        _interrupt_seen[0] = False
+        previous = None
+        if threading.current_thread() is threading.main_thread():
+            previous = signal.signal(signal.SIGINT, _on_interrupt)
         try:
             return fn(*args, **kwargs)
         except ShowmeError as e:
@@ -56,6 +73,14 @@ def _friendly(fn):
             # is complete, and a rerun reuses it
             typer.echo(INTERRUPTED, err=True)
             raise typer.Exit(130) from None
+        except Exception:
+            if not _interrupt_seen[0]:
+                raise
+            typer.echo(INTERRUPTED, err=True)
+            raise typer.Exit(130) from None
+        finally:
+            if previous is not None:
+                signal.signal(signal.SIGINT, previous)
 
     return wrapper
 

@@ -186,3 +186,32 @@ def test_stops_of_showme_run_never_leave_a_stage_marked_done_over_partial_files(
         assert rerun.wait(timeout=300) == 0, rerun.stderr.read()
         got = load_geometry(out / "mesh.ply", units="none")
         assert len(got.faces) == len(reference.faces) and np.allclose(got.vertices, reference.vertices), k
+
+
+def test_an_interrupt_that_a_library_turns_into_another_error_still_ends_as_an_interrupt(capsys):
+    """Like trimesh, which keeps the exception raised while it imports an optional part and fails with a
+    TypeError when that part is used: the command still ends with the interrupt's line and code 130."""
+    import os
+
+    import typer
+
+    from showme.cli import INTERRUPTED, _friendly
+
+    def command():
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(1.0)  # the handler runs here
+        except BaseException as e:
+            kept = e
+        return kept | None  # TypeError, as trimesh's `Path3D | None`
+
+    with pytest.raises(typer.Exit) as stopped:
+        _friendly(command)()
+    assert stopped.value.exit_code == 130 and INTERRUPTED in capsys.readouterr().err
+
+    def failing():
+        raise TypeError("a plain bug")
+
+    with pytest.raises(TypeError):  # without an interrupt an error is not taken for one
+        _friendly(failing)()
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # the handler put back
