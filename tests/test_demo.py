@@ -20,7 +20,8 @@ def test_demo_runs_the_pipeline_and_writes_the_report(tmp_path):
     # stage 2: the visual hull from every pose source and the best route, sdf from the hybrid's poses, scored
     assert set(res["recon"]) == {"gt+vh", "sfm+vh", "hand-fixed+vh", "hybrid+vh", "hybrid+sdf"}
     assert 30 < res["recon"]["gt+vh"]["F@5mm (%)"] <= 100
-    # sdf from the hybrid's poses: 80.8 measured (2026-12-23), above the visual hull from the same poses (60.6)
+    # sdf from the hybrid's poses: 81.3 measured (2026-12-23, 500 + 700 iterations; 80.8 with 1000 + 1000), above the
+    # visual hull from the same poses (60.6)
     assert 70 < res["recon"]["hybrid+sdf"]["F@5mm (%)"] <= 100
     assert res["recon"]["hybrid+sdf"]["F@5mm (%)"] > res["recon"]["hybrid+vh"]["F@5mm (%)"] + 10
     assert res["headline"]["route"] == "hybrid+sdf"
