@@ -68,14 +68,11 @@ def _friendly(fn):
         except ShowmeError as e:
             typer.echo(f"showme: error: {e.one_line()}", err=True)
             raise typer.Exit(e.exit_code) from None
-        except KeyboardInterrupt:
+        except (KeyboardInterrupt, Exception) as e:
+            if not (isinstance(e, KeyboardInterrupt) or _interrupt_seen[0]):
+                raise
             # every output is written under a temporary name and renamed (showme.outputs): what is on disk
             # is complete, and a rerun reuses it
-            typer.echo(INTERRUPTED, err=True)
-            raise typer.Exit(130) from None
-        except Exception:
-            if not _interrupt_seen[0]:
-                raise
             typer.echo(INTERRUPTED, err=True)
             raise typer.Exit(130) from None
         finally:
