@@ -11,8 +11,13 @@ rotation error of the poses against the sequence's GT (after a similarity alignm
 With --focal-scale F the synthetic camera's focal length is F times the release camera's (the object held
 F times farther away), for a camera far from the default intrinsics.
 
+With --reuse-from DIR the run starts from a copy of an earlier run's folder (DIR, e.g. the default's
+bench_data/run_video_600/out_sdf): `showme run` reuses the stages whose inputs and settings are unchanged,
+so a mesh setting (--set sdf.KEY=VALUE) reruns the mesh stage alone on the same poses and masks; the
+reused stages keep the seconds of the run that computed them.
+
 Run: .venv/bin/python benchmarks/bench_run.py [--frames 600] [--recon sdf] [--true-intrinsics] [--set METHOD.K=V]
-     [--focal-scale F]
+     [--focal-scale F] [--reuse-from DIR]
 """
 
 from __future__ import annotations
@@ -44,6 +49,8 @@ def main() -> None:
                     help="setting METHOD.KEY=VALUE of showme run (repeatable)")
     ap.add_argument("--focal-scale", type=float, default=1.0,
                     help="the synthetic camera's focal length over the release camera's (showme synth --focal-scale)")
+    ap.add_argument("--reuse-from", type=Path, default=None,
+                    help="an earlier run's folder to start from (its unchanged stages are reused)")
     args = ap.parse_args()
     base = ROOT / "bench_data" / (f"run_video_{args.frames}" + (f"_f{args.focal_scale:g}" if args.focal_scale != 1.0 else ""))
     video = base / "video.mp4"
@@ -62,6 +69,10 @@ def main() -> None:
     tag = "".join(c if c.isalnum() else "_" for c in "_".join(args.settings))[:40]
     out = base / f"out_{args.recon}{'_K' if args.true_intrinsics else ''}{'_' + tag if tag else ''}"
     shutil.rmtree(out, ignore_errors=True)
+    if args.reuse_from is not None:
+        if not (args.reuse_from / "run.json").is_file():
+            raise SystemExit(f"--reuse-from {args.reuse_from}: no run.json there; pass the folder of an earlier run")
+        shutil.copytree(args.reuse_from, out)
     cmd = [sys.executable, "-m", "showme", "run", str(video), "--out", str(out), "--recon", args.recon]
     for item in args.settings:
         cmd += ["--set", item]

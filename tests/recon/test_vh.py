@@ -20,6 +20,24 @@ def test_signed_distance_image_is_zero_on_the_pixel_boundary():
     assert (d[m] > 0).all() and (d[~m] < 0).all()
 
 
+def test_signed_distance_image_is_scipys_exact_transform_and_the_same_every_call():
+    from scipy.ndimage import distance_transform_edt
+
+    rng = np.random.default_rng(3)
+    for k in range(6):
+        m = np.zeros((180, 320), bool)
+        for _ in range(3):  # blobs of several sizes, one touching the border
+            r0, c0 = rng.integers(0, 150), rng.integers(0, 290)
+            m[r0:r0 + rng.integers(3, 60), c0:c0 + rng.integers(3, 90)] = True
+        m[rng.random(m.shape) > 0.995] ^= True
+        d = signed_distance_image(m, margin=400)  # no clipping: every pixel exact
+        ref = np.where(m, distance_transform_edt(m) - 0.5, -(distance_transform_edt(~m) - 0.5)).astype(np.float32)
+        assert np.array_equal(d, ref)
+        assert all(np.array_equal(d, signed_distance_image(m, margin=400)) for _ in range(3))
+    full = np.ones((40, 60), bool)  # no outside pixel at all
+    assert np.array_equal(signed_distance_image(full), (distance_transform_edt(full) - 0.5).astype(np.float32))
+
+
 def test_vh_reconstructs_a_sphere(sphere_views):
     res = VisualHull({"resolution": 96}).reconstruct(sphere_views, None)
     r = np.linalg.norm(res.mesh.vertices, axis=1)
@@ -33,6 +51,20 @@ def test_strict_vh_reconstructs_a_box(box_views):
     d = box_surface_distance(res.mesh.vertices)
     assert np.median(d) < 0.0015 and np.percentile(d, 95) < 0.006
     assert np.allclose(res.mesh.bounds, [[-0.04, -0.03, -0.025], [0.04, 0.03, 0.025]], atol=0.004)
+
+
+def test_hull_values_are_the_kth_smallest_view_distance(sphere_views):
+    from showme.recon.vh import OUT_OF_VIEW, hull_values_per_alpha
+
+    stack = SilhouetteStack(sphere_views.views)
+    pts = torch.from_numpy(np.random.default_rng(0).uniform(-0.12, 0.12, (4000, 3))).float()
+    d = stack.distances(pts)
+    seen = torch.isfinite(d).sum(0)
+    for alpha, val in zip((0, 1, 3), hull_values_per_alpha(stack, pts, [0, 1, 3], beta=2)):
+        k = alpha + 1
+        ref = torch.kthvalue(d, k, dim=0).values
+        ok = (seen >= max(2, k)) & torch.isfinite(ref)
+        assert torch.equal(val, torch.where(ok, ref, torch.full_like(ref, OUT_OF_VIEW)))
 
 
 def test_vh_keeps_a_point_outside_one_silhouette_only_when_alpha_allows(sphere_views):

@@ -89,19 +89,19 @@ def depth_band(depth: np.ndarray, cfg: SegmentConfig) -> tuple[float, float] | N
 
 
 def fill_small_holes(mask: np.ndarray, max_area: int) -> np.ndarray:
-    """``mask`` with its enclosed background regions of at most ``max_area`` pixels filled."""
+    """``mask`` with its enclosed background regions of at most ``max_area`` pixels filled (the regions
+    that touch the image border are never enclosed)."""
     import cv2
 
     inv = (~mask).astype(np.uint8)
     n, lab, stats, _ = cv2.connectedComponentsWithStats(inv, connectivity=4)
-    out = mask.copy()
     h, w = mask.shape
-    for i in range(1, n):
-        x, y, bw, bh, area = stats[i]
-        touches = x == 0 or y == 0 or x + bw == w or y + bh == h
-        if not touches and area <= max_area:
-            out[lab == i] = True
-    return out
+    x, y, bw, bh, area = (stats[:, k] for k in range(5))
+    fill = ~((x == 0) | (y == 0) | (x + bw == w) | (y + bh == h)) & (area <= max_area)
+    fill[0] = False  # label 0: the mask's own pixels
+    if not fill.any():
+        return mask.copy()
+    return mask | fill[lab]
 
 
 @dataclass
@@ -137,9 +137,11 @@ class SleeveModel:
         return cls(rgb[0], cls.chroma(rgb)[0][0], std**2 * np.eye(2))
 
     def mahalanobis(self, rgb: np.ndarray) -> np.ndarray:
+        """``...`` distances of the ``...x3`` RGB values ``rgb`` to the sleeve colour (``inf`` where dark)."""
         c, s = self.chroma(rgb)
-        d = c - self.mean
-        m = np.sqrt(np.einsum("...i,ij,...j->...", d, np.linalg.inv(self.cov), d))
+        d0, d1 = c[..., 0] - np.float64(self.mean[0]), c[..., 1] - np.float64(self.mean[1])
+        a, b, e = np.linalg.inv(self.cov)[[0, 0, 1], [0, 1, 1]]
+        m = np.sqrt(np.maximum(a * d0 * d0 + 2 * b * d0 * d1 + e * d1 * d1, 0))
         return np.where(s >= self.min_sum, m, np.inf)
 
 
@@ -149,7 +151,8 @@ def arm_mask(rgb: np.ndarray, fg: np.ndarray, sleeve: SleeveModel, threshold: fl
     dropped (a few sleeve-coloured pixels on the object are not the arm)."""
     import cv2
 
-    cand = fg & (sleeve.mahalanobis(rgb) < threshold)
+    cand = np.zeros_like(fg)
+    cand[fg] = sleeve.mahalanobis(rgb[fg]) < threshold  # the foreground's pixels alone
     cand = cv2.morphologyEx(cand.astype(np.uint8), cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8)) > 0
     cand &= fg
     n, lab, stats, _ = cv2.connectedComponentsWithStats(cand.astype(np.uint8), connectivity=8)

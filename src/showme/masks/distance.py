@@ -8,7 +8,6 @@ projections of 3-D points.
 from __future__ import annotations
 
 import numpy as np
-from scipy.ndimage import distance_transform_edt
 
 
 def signed_distance_image(mask: np.ndarray, margin: int = 48) -> np.ndarray:
@@ -25,27 +24,49 @@ def signed_distance_image(mask: np.ndarray, margin: int = 48) -> np.ndarray:
     r0, r1 = max(rows[0] - margin, 0), min(rows[-1] + margin + 1, mask.shape[0])
     c0, c1 = max(cols[0] - margin, 0), min(cols[-1] + margin + 1, mask.shape[1])
     m = mask[r0:r1, c0:c1]
-    inside = distance_transform_edt(m)
-    outside = distance_transform_edt(~m)
+    inside, outside = _edt(m), _edt(~m)
     out[r0:r1, c0:c1] = np.maximum(np.where(m, inside - 0.5, -(outside - 0.5)), -float(margin))
     return out
 
 
+def _edt(m: np.ndarray) -> np.ndarray:
+    """``HxW`` float64 Euclidean distance of each ``True`` pixel of ``m`` to the nearest ``False`` one (0 on
+    the ``False`` ones), SciPy's ``distance_transform_edt`` values several times faster: OpenCV's exact
+    transform (Felzenszwalb's, ``DIST_MASK_PRECISE``), whose float32 square roots can differ in the last
+    bit from call to call, snapped to the square root of the integer squared distance (exact and the same
+    every time up to distances of a thousand pixels and more); SciPy's where ``m`` has no ``False`` pixel
+    (OpenCV has no answer there)."""
+    import cv2
+
+    if m.all():
+        from scipy.ndimage import distance_transform_edt
+
+        return distance_transform_edt(m)
+    d = cv2.distanceTransform(m.astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    return np.sqrt(np.rint(np.square(d, dtype=np.float64)))
+
+
 def sample_at_projections(images, K, R, t, X):
     """Images ``Vx1xHxW`` (torch) sampled bilinearly at the projections of points ``X`` (``Nx3``, object
-    frame) by cameras ``K`` / ``R`` / ``t`` (``Vx3x3``, ``Vx3x3``, ``Vx3``; cam_from_obj), pixel centres
-    at integers, the border value beyond the edge; returns the values, the points' depths and whether
-    they project into the image (each ``VxN``)."""
+    frame) by cameras ``K`` / ``R`` / ``t`` (``Vx3x3``, ``Vx3x3``, ``Vx3``; cam_from_obj; ``K``'s last row
+    ``0 0 1``), pixel centres at integers, the border value beyond the edge; returns the values, the
+    points' depths and whether they project into the image (each ``VxN``).
+
+    The projection and grid_sample's normalisation are one ``Vx3x4`` matrix a view, so the ``VxN`` work is
+    three matrix products and two divisions."""
     import torch
     import torch.nn.functional as F
 
-    Xc = torch.einsum("vij,nj->vni", R, X) + t[:, None]
-    z = Xc[..., 2]
-    zs = z.clamp_min(1e-9)
-    u = K[:, None, 0, 0] * Xc[..., 0] / zs + K[:, None, 0, 2]
-    v = K[:, None, 1, 1] * Xc[..., 1] / zs + K[:, None, 1, 2]
     height, width = images.shape[-2:]
-    gx, gy = (u + 0.5) / width * 2 - 1, (v + 0.5) / height * 2 - 1
+    # pixel (u, v) -> grid_sample's (-1..1): (u + 0.5) / width * 2 - 1, the same for v
+    A = torch.tensor([[2.0 / width, 0.0, 1.0 / width - 1.0], [0.0, 2.0 / height, 1.0 / height - 1.0],
+                      [0.0, 0.0, 1.0]], dtype=K.dtype, device=K.device)
+    G = A @ K @ torch.cat([R, t[:, :, None]], dim=2)  # V,3,4
+    # the homogeneous grid coordinates, a VxN matrix product per row (a batched product of inner size 3 is
+    # twice as slow)
+    gx, gy, z = (torch.addmm(G[:, i, 3:4], G[:, i, :3], X.T) for i in range(3))
+    zs = z.clamp_min(1e-9)
+    gx, gy = gx / zs, gy / zs
     grid = torch.stack([gx, gy], dim=-1)[:, None]  # V,1,N,2
     d = F.grid_sample(images, grid, mode="bilinear", padding_mode="border", align_corners=False)[:, 0, 0]
     return d, z, (gx.abs() <= 1) & (gy.abs() <= 1)

@@ -13,22 +13,28 @@ from showme.recon.views import PIX_BACKGROUND, PIX_HAND, PIX_OBJECT, View
 
 
 def class_pools(views: list[View], bg_margin: float = 0.3):
-    """Per class, an ``Px3`` int array of ``(view, u, v)``; background pixels only within the silhouette's
-    bounding box grown by ``bg_margin`` of its size (farther ones are trivially empty)."""
-    pools = {PIX_BACKGROUND: [], PIX_HAND: [], PIX_OBJECT: []}
+    """Per class, a ``Px3`` int32 array of ``(view, u, v)`` (by view, then in raster order); background pixels
+    only within the silhouette's bounding box grown by ``bg_margin`` of its size (farther ones are trivially
+    empty). A view without silhouette pixels adds none."""
+    classes = (PIX_BACKGROUND, PIX_HAND, PIX_OBJECT)
+    pools = {c: [] for c in classes}
     for i, v in enumerate(views):
         c = v.classes
-        vv, uu = np.nonzero(c > 0)
+        rows, cols = np.flatnonzero(c.any(1)), np.flatnonzero(c.any(0))
+        if len(rows) == 0:
+            continue
         h, w = c.shape
-        mu, mv = bg_margin * (np.ptp(uu) + 1), bg_margin * (np.ptp(vv) + 1)
-        u0, u1 = int(max(uu.min() - mu, 0)), int(min(uu.max() + mu + 1, w))
-        v0, v1 = int(max(vv.min() - mv, 0)), int(min(vv.max() + mv + 1, h))
-        sub = c[v0:v1, u0:u1]
-        for cls in pools:
-            y, x = np.nonzero(sub == cls)
-            if len(y):
-                pools[cls].append(np.stack([np.full(len(y), i), x + u0, y + v0], -1))
-    return {k: (np.concatenate(p).astype(np.int64) if p else np.zeros((0, 3), np.int64)) for k, p in pools.items()}
+        mu, mv = bg_margin * (cols[-1] - cols[0] + 1), bg_margin * (rows[-1] - rows[0] + 1)
+        u0, u1 = int(max(cols[0] - mu, 0)), int(min(cols[-1] + mu + 1, w))
+        v0, v1 = int(max(rows[0] - mv, 0)), int(min(rows[-1] + mv + 1, h))
+        flat = np.ascontiguousarray(c[v0:v1, u0:u1]).ravel()
+        order = np.argsort(flat, kind="stable")  # the pixels grouped by class, each group in raster order
+        ends = np.cumsum(np.bincount(flat, minlength=len(classes))[:len(classes)])
+        y, x = np.divmod(order.astype(np.int32), np.int32(u1 - u0))
+        for cls, a, b in zip(classes, np.concatenate([[0], ends[:-1]]), ends):
+            if b > a:
+                pools[cls].append(np.stack([np.full(b - a, i, np.int32), x[a:b] + u0, y[a:b] + v0], -1))
+    return {k: (np.concatenate(p) if p else np.zeros((0, 3), np.int32)) for k, p in pools.items()}
 
 
 def class_shares(progress: float, start=(0.35, 0.35, 0.30), end=(0.10, 0.10, 0.80)) -> np.ndarray:
@@ -69,7 +75,7 @@ class RaySampler:
         counts[np.argmax(shares)] += count - counts.sum()
         if self.views_per_batch is None or self.views_per_batch >= self.num_views:
             out = [self.pools[c][self.rng.integers(0, n, k)] for c, n, k in zip(classes, sizes, counts) if k > 0]
-            return np.concatenate(out)
+            return np.concatenate(out).astype(np.int64)
         chosen = self.rng.choice(self.num_views, self.views_per_batch, replace=False)
         out = []
         for c, k in zip(classes, counts):
@@ -81,7 +87,7 @@ class RaySampler:
             v = have[self.rng.integers(0, len(have), k)]
             j = self.offsets[c][v] + np.floor(self.rng.random(k) * self.counts[c][v]).astype(np.int64)
             out.append(self.pools[c][j])
-        return np.concatenate(out)
+        return np.concatenate(out).astype(np.int64)
 
 
 def pixel_rays(K, R, t, uv):

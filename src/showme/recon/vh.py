@@ -66,10 +66,14 @@ def hull_values_per_alpha(stack: SilhouetteStack, points, alphas: list[int], bet
     if unseen_outside:
         d = torch.where(torch.isfinite(d), d, torch.full_like(d, OUT_OF_VIEW))
     seen = torch.isfinite(d).sum(0)
+    ks = [min(alpha + 1, d.shape[0]) for alpha in alphas]
+    # the k-th smallest distance over the views for every k at once: the k_max smallest, sorted (exactly
+    # kthvalue's values, several times faster for the few views a tolerance allows)
+    smallest = d.amin(0, keepdim=True) if max(ks) == 1 else \
+        torch.topk(d, max(ks), dim=0, largest=False, sorted=True).values
     out = []
-    for alpha in alphas:
-        k = min(alpha + 1, d.shape[0])
-        val = torch.kthvalue(d, k, dim=0).values
+    for k in ks:
+        val = smallest[k - 1]
         out.append(torch.where((seen >= max(beta, k)) & torch.isfinite(val), val, torch.full_like(val, OUT_OF_VIEW)))
     return out
 
