@@ -59,7 +59,9 @@ def render_depth_labels(
     for mesh, label in meshes:
         parts.append(mesh)
         labels.append(np.full(len(mesh.faces), label, dtype=np.uint8))
-    scene = trimesh.util.concatenate(parts)
+    # one mesh is cast as it is, so that its ray intersector (and the BVH it builds) is made once for all the
+    # views of it (a concatenation is a new mesh each call)
+    scene = parts[0] if len(parts) == 1 else trimesh.util.concatenate(parts)
     face_label = np.concatenate(labels)
     ray_idx, tri_idx, locs, _, _ = cast_pixels(scene, intr, cam_from_obj)
     T = np.asarray(cam_from_obj, dtype=np.float64)

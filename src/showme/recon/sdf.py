@@ -87,10 +87,11 @@ class NeuSGrid(GridSurfaceMethod):
         "fixed": {"refine_poses": False, "stages": [[192, 1000, 0.0]]},
         # the carving after the pose pass with the configuration's step decay (to a tenth), not a constant step
         "decay": {"carving_after_pass": {}},
-        # what `showme run` uses (benchmarks/bench_run.py): one stage with the pose pass's narrow window and
-        # small steps, the poses refined in it; the defaults (that pass, then the carving) take twice as long
+        # what `showme run` uses (benchmarks/bench_run.py): one stage of 400 iterations with the pose pass's
+        # narrow window and small steps, the poses refined in it (1000 before 2026-12-23: F@5mm 34.0 against
+        # 33.8 there, at 0.56 of the time; docs/benchmarks.md)
         "video": {**SdfSettings().pose_pass, "init_band_voxels": 4.0, "pose_pass_iterations": 0,
-                  "stages": [[192, 1000, 0.0]]},
+                  "stages": [[192, 400, 0.0]]},
     }
 
     def stage_plan(self) -> list:
