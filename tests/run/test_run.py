@@ -188,3 +188,21 @@ def test_run_sfm_settings_reach_sfm_and_the_hybrids_unless_the_user_set_them():
     assert _sfm_settings("hand-fixed", {"x": 1}, True) == {"x": 1}
 
 
+
+
+def test_a_stage_key_changes_with_a_methods_defaults_not_only_with_the_users_settings(monkeypatch):
+    from showme.recon.sdf import NeuSGrid
+    from showme.run.pipeline import method_settings, stage_key
+
+    assert method_settings("recon", "sdf-video", {})["stages"] == [[192, 400, 0.0]]
+    assert method_settings("recon", "sdf-video", {"stages": [[64, 10, 0.0]]})["stages"] == [[64, 10, 0.0]]
+    assert method_settings("poses", "hybrid", {"sfm.static_filter": True})["sfm"]["static_filter"] is True
+
+    def key():
+        return stage_key("upstream", method="sdf-video", conf={}, settings=method_settings("recon", "sdf-video", {}))
+
+    before = key()
+    assert key() == before
+    # a new version whose preset runs other iterations: the run's mesh is computed again, not reused
+    monkeypatch.setitem(NeuSGrid.presets, "video", {**NeuSGrid.presets["video"], "stages": [[192, 999, 0.0]]})
+    assert key() != before

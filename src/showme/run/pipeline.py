@@ -75,6 +75,17 @@ def stage_key(previous: str, **settings) -> str:
     return settings_digest([previous, settings], 16)
 
 
+def method_settings(kind: str, method: str, conf: dict) -> dict:
+    """Every setting ``method`` (a ``kind`` "poses" or "recon" method or preset name) runs with under the
+    overrides ``conf``: what a stage's key holds, so that a new version's other defaults (a preset of
+    fewer iterations, say) make a rerun compute the stage again instead of reusing the old result."""
+    if kind == "poses":
+        from showme.poses.base import get_method
+    else:
+        from showme.recon.base import get_method
+    return get_method(method, conf).conf.to_dict()
+
+
 #: the stages in their order: a stage that is computed again makes every later one stale
 STAGES = ("import", "masks", "intrinsics", "poses", "preview", "mesh", "decompose", "report")
 
@@ -158,8 +169,9 @@ def run_pipeline(input_path: str | Path, out: str | Path, config: RunConfig | No
         _mesh(seq, poses_path, recon_method, out / "mesh.ply", config.recon_conf, rec, "mesh", key)
         if config.decompose:
             stage = "decompose"
-            _decompose(seq, poses_path, out, config, rec, stage_key(key, method=recon_method,
-                                                                       conf=config.recon_conf))
+            _decompose(seq, poses_path, out, config, rec, stage_key(
+                key, method=recon_method, conf=config.recon_conf,
+                settings=method_settings("recon", recon_method, config.recon_conf)))
         stage = "report"
         from showme.run.page import write_page
 
@@ -354,7 +366,7 @@ def _poses(seq, out: Path, config: RunConfig, rec: RunRecord, key: str, method: 
     conf = _sfm_settings(method, dict(config.poses_conf), _estimated_masks(rec))
     if config.sleeve_rgb is not None and "sleeve_rgb" not in conf:
         conf["sleeve_rgb"] = config.sleeve_rgb
-    key = stage_key(key, method=method, conf=conf)
+    key = stage_key(key, method=method, conf=conf, settings=method_settings("poses", method, conf))
     fresh = not rec.current("poses", key)
     if fresh:
         rec.start("poses")
@@ -414,7 +426,7 @@ def _mesh(seq, poses_path: Path, method: str, out_mesh: Path, conf: dict, rec: R
     from showme.recon.run import reconstruct
     from showme.run.colour import vertex_colours
 
-    key = stage_key(key, method=method, conf=conf)
+    key = stage_key(key, method=method, conf=conf, settings=method_settings("recon", method, conf))
     glb = out_mesh.with_suffix(".glb")
     st = rec.stage(stage)
     if (rec.current(stage, key) and matches_record(out_mesh, st.get("mesh_file"))
