@@ -166,12 +166,10 @@ def run_pipeline(input_path: str | Path, out: str | Path, config: RunConfig | No
             stage = "preview"
             _mesh(seq, poses_path, "vh", out / "preview_vh.ply", {}, rec, "preview", key)
         stage = "mesh"
-        _mesh(seq, poses_path, recon_method, out / "mesh.ply", config.recon_conf, rec, "mesh", key)
+        mesh_key = _mesh(seq, poses_path, recon_method, out / "mesh.ply", config.recon_conf, rec, "mesh", key)
         if config.decompose:
             stage = "decompose"
-            _decompose(seq, poses_path, out, config, rec, stage_key(
-                key, method=recon_method, conf=config.recon_conf,
-                settings=method_settings("recon", recon_method, config.recon_conf)))
+            _decompose(seq, poses_path, out, config, rec, mesh_key)
         stage = "report"
         from showme.run.page import write_page
 
@@ -418,7 +416,10 @@ def _decompose(seq, poses_path: Path, out: Path, config: RunConfig, rec: RunReco
 
 
 def _mesh(seq, poses_path: Path, method: str, out_mesh: Path, conf: dict, rec: RunRecord, stage: str,
-          key: str) -> None:
+          key: str) -> str:
+    """The ``stage`` (preview or mesh): ``method`` on the run's poses into ``out_mesh`` and its GLB, with
+    vertex colours; reused when its key (the poses' ``key`` and every setting of ``method``) is unchanged.
+    Returns that key (the decompose stage's comes after it)."""
     import trimesh
 
     from showme.data.poses_file import read_poses
@@ -432,7 +433,7 @@ def _mesh(seq, poses_path: Path, method: str, out_mesh: Path, conf: dict, rec: R
     if (rec.current(stage, key) and matches_record(out_mesh, st.get("mesh_file"))
             and matches_record(glb, st.get("glb_file"))):
         _say(f"{'5' if stage == 'preview' else '6'}. {stage}: reusing {out_mesh}")
-        return
+        return key
     rec.start(stage)
     t0 = time.time()
     _say(f"{'5' if stage == 'preview' else '6'}. {stage}: {method}")
@@ -454,3 +455,4 @@ def _mesh(seq, poses_path: Path, method: str, out_mesh: Path, conf: dict, rec: R
     rec.done(stage, key=key, method=method, mesh=str(out_mesh), glb=str(glb), faces=int(len(mesh.faces)),
              units=units, seconds=round(time.time() - t0, 2), mesh_file=file_record(out_mesh),
              glb_file=file_record(glb))
+    return key
