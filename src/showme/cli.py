@@ -12,16 +12,32 @@ import typer
 
 from showme.errors import ShowmeError
 
-app = typer.Typer(add_completion=False, no_args_is_help=True,
-                  help="Object-agnostic hand-object 3D reconstruction and the SHOWMe benchmark.")
+INTERRUPTED = "showme: interrupted; the files already written are complete, and a rerun reuses them"
+
+
+class _Showme(typer.Typer):
+    """The top-level app: a Ctrl-C that lands outside a command's own handling (:func:`_friendly`), while
+    click parses the arguments or exits after the command returned, ends like any interrupt, with one
+    line and exit code 130, not a traceback (every output is written under a temporary name and
+    renamed, so what is on disk is whole)."""
+
+    def __call__(self, *args, **kwargs):
+        try:
+            return super().__call__(*args, **kwargs)
+        except KeyboardInterrupt:
+            sys.stdout.flush()
+            sys.stderr.write(INTERRUPTED + "\n")
+            sys.stderr.flush()
+            sys.exit(130)
+
+
+app = _Showme(add_completion=False, no_args_is_help=True,
+              help="Object-agnostic hand-object 3D reconstruction and the SHOWMe benchmark.")
 evaluate_app = typer.Typer(no_args_is_help=True, help="Score poses, hand keypoints or a reconstruction "
                                                       "against ground truth (docs/metrics.md).")
 import_app = typer.Typer(no_args_is_help=True, help="Import other datasets into the SHOWMe layout.")
 app.add_typer(evaluate_app, name="evaluate")
 app.add_typer(import_app, name="import")
-
-
-INTERRUPTED = "showme: interrupted; the files already written are complete, and a rerun reuses them"
 
 
 def _interrupt_in_a_finaliser(unraisable) -> None:

@@ -215,3 +215,21 @@ def test_an_interrupt_that_a_library_turns_into_another_error_still_ends_as_an_i
     with pytest.raises(TypeError):  # without an interrupt an error is not taken for one
         _friendly(failing)()
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # the handler put back
+
+
+def test_an_interrupt_outside_the_command_itself_ends_with_the_line_and_130_not_a_traceback(monkeypatch, capsys):
+    """A Ctrl-C while click parses the arguments, or while it exits after the command returned (outside
+    `_friendly`'s handler; one of the quick suite's random stops of `showme poses` landed there on
+    2026-12-23), ends as any interrupt does."""
+    import typer.main
+
+    from showme.cli import INTERRUPTED, app
+
+    def dispatch(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(typer.main, "get_command", lambda typer_app: dispatch)
+    with pytest.raises(SystemExit) as stopped:
+        app(["info", "anything"])
+    err = capsys.readouterr().err
+    assert stopped.value.code == 130 and INTERRUPTED in err and "Traceback" not in err
