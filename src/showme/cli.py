@@ -15,6 +15,13 @@ from showme.errors import ShowmeError
 INTERRUPTED = "showme: interrupted; the files already written are complete, and a rerun reuses them"
 
 
+def _say_interrupted() -> None:
+    """The interrupt's one line on stderr, after what the command printed so far."""
+    sys.stdout.flush()
+    sys.stderr.write(INTERRUPTED + "\n")
+    sys.stderr.flush()
+
+
 class _Showme(typer.Typer):
     """The top-level app: a Ctrl-C that lands outside a command's own handling (:func:`_friendly`), while
     click parses the arguments or exits after the command returned, ends like any interrupt, with one
@@ -25,9 +32,7 @@ class _Showme(typer.Typer):
         try:
             return super().__call__(*args, **kwargs)
         except KeyboardInterrupt:
-            sys.stdout.flush()
-            sys.stderr.write(INTERRUPTED + "\n")
-            sys.stderr.flush()
+            _say_interrupted()
             sys.exit(130)
 
 
@@ -48,9 +53,7 @@ def _interrupt_in_a_finaliser(unraisable) -> None:
     if isinstance(unraisable.exc_value, KeyboardInterrupt):
         import os
 
-        sys.stdout.flush()
-        sys.stderr.write(INTERRUPTED + "\n")
-        sys.stderr.flush()
+        _say_interrupted()
         os._exit(130)
     sys.__unraisablehook__(unraisable)
 
