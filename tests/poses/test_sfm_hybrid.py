@@ -2,6 +2,7 @@
 
 import shutil
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -301,3 +302,64 @@ def test_every_pair_joins_a_video_that_sequential_matching_breaks(hand_seq, tmp_
     # folded model, so the first one stays
     strict, _ = estimate_poses(seq, "sfm", tmp_path / "strict" / "poses_sfm.json", {**conf, "fold_max_rot_deg": 5.0})
     assert not strict.info["all_pairs"] and strict.num_estimated == off.num_estimated
+
+
+def test_sfm_refines_its_model_by_the_silhouettes_and_says_so(sfm_result):
+    """The model registers every frame of a sequence with masks: the silhouette refinement ran, lowered the
+    misfit, and the poses file and ``showme info`` say so."""
+    from showme.data.summary import format_poses_file_summary, poses_file_summary
+
+    pf, path = sfm_result
+    ref = pf.info["silhouette_refine"]
+    assert ref["kept"] and ref["misfit_after"] < ref["misfit_before"], ref
+    assert pf.info["timings"]["silhouette_refine_s"] > 0
+    assert "silhouette refinement: corrections" in format_poses_file_summary(poses_file_summary(path))
+
+
+def test_silhouette_refinement_takes_the_bend_out_of_a_model(sfm_result, hand_seq):
+    """A model bent as a texture-poor object's sliding keypoints bend it (a rotation about one axis that
+    grows from -4° to +4° through the video): sfm's refinement, the code path its models take, brings
+    the poses back towards the truth."""
+    from showme.geometry.rotations import rotvec_to_matrix
+    from showme.geometry.transforms import make_transform
+    from showme.masks import MaskSource
+    from showme.poses.base import get_method
+
+    pf, _ = sfm_result
+    seq = open_sequence(hand_seq)
+    frames = [f for f in seq.frame_ids if pf.poses.get(f) is not None]
+    bend = np.radians(np.linspace(-4.0, 4.0, len(frames)))
+    bent = {f: np.asarray(pf.poses[f]) @ make_transform(rotvec_to_matrix(np.array([0.0, a, 0.0])), np.zeros(3))
+            for f, a in zip(frames, bend)}
+    refined, info = get_method("sfm")._silhouette_refined(seq, bent, MaskSource(seq, "auto"))
+    assert info["kept"] and sorted(refined) == sorted(bent)
+    gt = seq.gt_poses()
+    before = evaluate_rigid(bent, gt, metric_scale=False)["rot_err_deg"]
+    after = evaluate_rigid(refined, gt, metric_scale=False)["rot_err_deg"]
+    assert after < 0.75 * before, (before, after)
+
+
+def test_silhouette_refinement_runs_on_models_of_most_frames_with_masks(monkeypatch, hand_seq):
+    """``silhouette_refine: auto`` refines a model that registers at least ``silhouette_min_share`` of the
+    frames, never without masks; a short video takes fewer steps (each frame drawn as often as in a
+    300-frame one), unless ``silhouette.iterations`` is set; a bad key is a one-line error."""
+    import showme.poses.silhouette as silhouette
+    from showme.errors import ShowmeError
+    from showme.poses.base import get_method
+
+    sfm = get_method("sfm")
+    assert sfm._refines_by_silhouettes("sequence", 270, 300) and not sfm._refines_by_silhouettes("sequence", 269, 300)
+    assert not sfm._refines_by_silhouettes("none", 300, 300)
+    assert get_method("sfm", {"silhouette_refine": "on"})._refines_by_silhouettes("background", 12, 300)
+    assert not get_method("sfm", {"silhouette_refine": "off"})._refines_by_silhouettes("sequence", 300, 300)
+    steps = []
+    monkeypatch.setattr(silhouette, "refine_by_coherence",
+                        lambda P, Ks, masks, cfg: (steps.append(cfg.iterations) or P, {"kept": False}))
+    camera = open_sequence(hand_seq).intrinsics()
+    for n, conf in ((300, {}), (40, {}), (200, {}), (40, {"silhouette.iterations": 250})):
+        model = {f"{i:010d}": np.eye(4) for i in range(n)}
+        seq = SimpleNamespace(seq_id="s", frame_ids=sorted(model), intrinsics=lambda fid=None: camera)
+        get_method("sfm", conf)._silhouette_refined(seq, model, lambda f: None)
+    assert steps == [400, 100, 275, 250]
+    with pytest.raises(ShowmeError, match="sfm: setting 'silhouette'.*--set silhouette.iterations"):
+        get_method("sfm", {"silhouette": {"bogus": 1}})

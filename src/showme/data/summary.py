@@ -97,6 +97,11 @@ def poses_file_summary(path: str | Path) -> dict:
         out["pairing"] = pf.info.get("pairing")
     elif pf.info.get("sfm_features"):  # hybrid: the features of the SfM run inside it
         out["features"] = pf.info["sfm_features"]
+    refined = pf.info.get("silhouette_refine") if "features" in pf.info else None
+    if refined and "kept" in refined:  # sfm's refinement of its largest model against the masks
+        out["silhouette_refine"] = (f"corrections {refined['median_correction_deg']:.1f}° median, "
+                                    f"{refined['max_correction_deg']:.1f}° at most" if refined["kept"]
+                                    else "did not lower the misfit, not kept")
     check = pf.info.get("silhouette_check")
     if check and "frames_checked" in check:  # hybrid's check of its SfM frames against the masks' hull
         models = check.get("models_dropped") or []
@@ -115,6 +120,8 @@ def format_poses_file_summary(s: dict) -> str:
         line += f", masks {s['mask_source']}"
     if s.get("pairing"):
         line += f", pairing {s['pairing']}"
+    if s.get("silhouette_refine"):
+        line += f", silhouette refinement: {s['silhouette_refine']}"
     if s.get("silhouette_check"):
         line += f", silhouette check: {s['silhouette_check']}"
     return line

@@ -38,7 +38,9 @@ Without depth (the RGB-only route, the paper's setting):
    Frames with neither come from the smoother's interpolation.
 4. A light robust smoothing (the ``hand-smooth`` smoother, ``sigma`` frames) over the result removes
    the jumps where the sources meet; ``silhouette_refine`` (off) then corrects every pose for
-   silhouette coherence (:func:`showme.poses.silhouette.refine_by_coherence`).
+   silhouette coherence (:func:`showme.poses.silhouette.refine_by_coherence`); ``sfm`` refines its
+   largest model so by default (its frames only: the hand's frames among them made the silhouettes agree
+   with wrong poses).
 5. Optionally, the joint refinement (``ba_sources``, below): one bundle adjustment over every
    frame's pose, the placed
    models' 3-D points (their SfM observations), the 21 hand keypoints as points fixed in the object
@@ -194,8 +196,9 @@ class HybridSettings(MaskSettings):
     max_frame_miss: float = setting(0.2, "an SfM frame is dropped when its mask rays miss its model's hull this "
                                          "often (share; right frames at most 0.19 on the bench)")
     silhouette_refine: bool = setting(False, "refine every frame's pose for silhouette coherence after the "
-                                             "smoothing (RGB-only route; off: on the bench it made the silhouettes "
-                                             "agree with wrong poses, docs/poses.md)")
+                                             "smoothing (RGB-only route; off: sfm refines its own model so, and over "
+                                             "the hand's frames too it made the silhouettes agree with wrong poses: "
+                                             "the sugar box 92.6% -> 41.9%, docs/benchmarks.md)")
     silhouette: dict = setting({}, "settings of the silhouette check and refinement (SilhouetteConfig)")
 
     def check(self) -> None:

@@ -40,7 +40,14 @@
 - incremental mapping with several models allowed (``mapper: incremental``, the default), or
   COLMAP's global mapper (GLOMAP: rotation averaging, then positions; ``global``), or the global
   one when the incremental one leaves frames out (``both``); the largest model wins; frames it does
-  not register are ``null``. The scale is unknown (``metric_scale: false``); the other models are kept
+  not register are ``null``; a last robust bundle adjustment of every model (``robust_ba_px``);
+- ``silhouette_refine`` (``auto``: with hand-object masks, when the largest model registers at least
+  ``silhouette_min_share`` of the frames): the largest model's poses corrected so that every frame's mask
+  rays meet the visual hull of the other frames (:func:`showme.poses.silhouette.refine_by_coherence`).
+  A texture-poor object's keypoints follow its shading, which slides over the surface as it turns under
+  a light fixed to the camera, and bend the model by a few degrees that the tracks allow; the masks do
+  not slide (on the bench: the bleach cleanser 60.9% -> 92.6% @(5cm & 10°), docs/benchmarks.md).
+  The scale is unknown (``metric_scale: false``); the other models are kept
   in the poses file's ``info`` (for the hybrid method).
 A failed reconstruction (no model) is a poses file with every frame ``null`` and the reason in
 ``info.failure``, not an exception.
@@ -156,6 +163,17 @@ def sfm_features(seq: Sequence, features: str) -> str:
     if features != "auto":
         return features
     return RIG_FEATURES if is_static_rig(seq) else VIDEO_FEATURES
+
+
+#: the silhouette refinement's settings over :class:`~showme.poses.silhouette.SilhouetteConfig`'s: two thirds
+#: of the rays, samples and carving frames a step (a third of the time; on the bleach cleanser 92.6% @(5cm & 10°)
+#: against 88.7% with the check's settings, docs/benchmarks.md)
+SFM_SILHOUETTE = {"rays_per_view": 64, "samples": 32, "carving_views": 32}
+#: unless ``silhouette.iterations`` is set, the refinement takes enough steps for each frame's rays to be drawn
+#: this many times on average (from 291 frames on: SilhouetteConfig's 400 steps, its cap), and at least
+#: :data:`SILHOUETTE_MIN_ITERATIONS`
+SILHOUETTE_DRAWS_PER_FRAME = 11.0
+SILHOUETTE_MIN_ITERATIONS = 100
 
 
 #: ``tracks: auto`` adds the point tracks when the features alone register fewer than this share of the frames;
@@ -337,6 +355,17 @@ class SfmSettings(MaskSettings):
     robust_ba_px: float = setting(
         0.5, "a last bundle adjustment of every model with a Cauchy loss of this scale, pixels (0: none): "
         "COLMAP's global adjustments use squared errors, which a few wrong observations bend")
+    silhouette_refine: Literal["auto", "on", "off"] = setting(
+        "auto", "the largest model's poses refined for silhouette coherence with the hand-object masks "
+        "(showme.poses.silhouette: every frame's mask rays meet the visual hull of the others; auto: with "
+        "masks, when the model registers at least silhouette_min_share of the frames): the features of a "
+        "texture-poor object follow its shading, which slides over the surface, and bend the model")
+    silhouette_min_share: float = setting(0.9, "silhouette_refine auto: the least share of the frames (0-1) the "
+                                               "largest model registers (on the bench's models with gaps, on: the "
+                                               "cube 8.7 -> 12.1%, the sphere's wrong model 2.4 -> 2.3%, the "
+                                               "uniform can 40.9%; a model with gaps is left as mapped)")
+    silhouette: dict = setting(dict(SFM_SILHOUETTE), "settings of the silhouette refinement over SilhouetteConfig's "
+                               "(showme.poses.silhouette)")
     fold_max_rot_deg: float = setting(
         40.0, "all_pairs_fallback: the largest model from every pair is kept only when its rotations agree with "
         "the hand's within this (median, degrees; with loop_prior hand): a symmetric object's sides matched "
@@ -345,6 +374,14 @@ class SfmSettings(MaskSettings):
     def check(self) -> None:
         if self.features not in BACKENDS and self.features != "auto":
             self.fail("features", "one of auto, " + ", ".join(BACKENDS), f"e.g. --set features={DEFAULT_FEATURES}")
+        if not 0.0 <= self.silhouette_min_share <= 1.0:
+            self.fail("silhouette_min_share", "within 0-1", "e.g. --set silhouette_min_share=0.9")
+        from showme.poses.silhouette import SilhouetteConfig
+
+        try:
+            SilhouetteConfig(**self.silhouette)
+        except (TypeError, ValueError) as e:
+            self.fail("silhouette", f"SilhouetteConfig's keys and values ({e})", "e.g. --set silhouette.iterations=200")
         if not 0.0 <= self.verify_min_inlier_ratio <= 1.0:
             self.fail("verify_min_inlier_ratio", "within 0-1", "e.g. --set verify_min_inlier_ratio=0.5")
         if self.max_matches_per_pair < 0:
@@ -497,6 +534,11 @@ class StructureFromMotion(PoseMethod):
         depth_scales = [depth_scales[i] for i in order]
         cameras, focal_stds = [cameras[i] for i in order], [focal_stds[i] for i in order]
         save_tracks(work / "tracks.npz", [tracks[i] for i in order])
+        refined = None
+        if models and self._refines_by_silhouettes(masks.source, len(models[0]), len(names)):
+            t0 = time.perf_counter()
+            models[0], refined = self._silhouette_refined(seq, models[0], masks)
+            timings["silhouette_refine_s"] = time.perf_counter() - t0
         info = {"pairing": pairing, "num_models": len(models), "model_sizes": [len(m) for m in models],
                 "object_centres": centres,  # median of each model's 3-D points (hand-object pixels only)
                 "depth_scales": depth_scales,  # metres per model unit, from the sensor depth (None without depth)
@@ -509,6 +551,8 @@ class StructureFromMotion(PoseMethod):
                 "features": backend.name, "point_tracks": use_tracks, "mask_source": masks.source,
                 "all_pairs": all_pairs is not None,  # the model came from matching every pair (all_pairs_fallback)
                 "contrast_factor": round(seq_factor, 3),  # the thresholds' scale (1: ordinary contrast)
+                # the largest model's silhouette refinement (misfit before / after, corrections), or None
+                "silhouette_refine": refined,
                 "timings": {k: round(v, 2) for k, v in timings.items()}}  # seconds per step
         if not models:
             info["failure"] = "no model: too few features or matches (texture-less object, or bad masks)"
@@ -520,6 +564,35 @@ class StructureFromMotion(PoseMethod):
                         len(best), len(names))
         return PosesFile(seq.seq_id, self.name, {f: best.get(f) for f in seq.frame_ids}, False,
                          settings={"method": self.name, **c.to_dict(), "mask_source": masks.source}, info=info)
+
+    def _refines_by_silhouettes(self, mask_source: str, registered: int, num_frames: int) -> bool:
+        """Whether the largest model (``registered`` of ``num_frames`` frames) is refined for silhouette
+        coherence (``silhouette_refine``)."""
+        c = self.conf
+        if c.silhouette_refine == "off" or mask_source == "none":
+            return False
+        return c.silhouette_refine == "on" or registered >= c.silhouette_min_share * num_frames
+
+    def _silhouette_refined(self, seq: Sequence, model: dict, masks: MaskSource) -> tuple[dict, dict]:
+        """``model`` (frame -> ``cam_from_obj``, the model's units) with every pose corrected so that the
+        frames' hand-object masks agree (:func:`showme.poses.silhouette.refine_by_coherence`), and what
+        the refinement did."""
+        from showme.poses.silhouette import SilhouetteConfig, refine_by_coherence
+
+        frames = [f for f in seq.frame_ids if f in model]
+        cfg = SilhouetteConfig(**self.conf.silhouette)
+        if "iterations" not in self.conf.silhouette:
+            # each step draws rays from views_per_step frames: a short video needs fewer steps for every
+            # frame to be drawn as often as a 300-frame one is in 400
+            need = int(np.ceil(SILHOUETTE_DRAWS_PER_FRAME * len(frames) / cfg.views_per_step))
+            cfg.iterations = min(cfg.iterations, max(SILHOUETTE_MIN_ITERATIONS, need))
+        P, info = refine_by_coherence(np.stack([model[f] for f in frames]),
+                                      np.stack([seq.intrinsics(f).K for f in frames]),
+                                      [masks(f) for f in frames], cfg)
+        info = {k: v for k, v in info.items() if k != "settings"}
+        logger.info("%s [sfm]: silhouette refinement of %d frames: %s", seq.seq_id, len(frames),
+                    "kept" if info.get("kept") else info.get("skipped", "not kept"))
+        return {f: make_transform(P[i][:3, :3], P[i][:3, 3]) for i, f in enumerate(frames)}, info
 
     def _map(self, seq: Sequence, db: Path, img_dir: Path, models_dir: Path, num_frames: int, seq_factor: float,
              pairing: str) -> tuple[dict, str]:
