@@ -68,6 +68,9 @@ def main() -> None:
     seq = open_sequence(next(p for p in (base / "data").iterdir() if p.is_dir()))
     tag = "".join(c if c.isalnum() else "_" for c in "_".join(args.settings))[:40]
     out = base / f"out_{args.recon}{'_K' if args.true_intrinsics else ''}{'_' + tag if tag else ''}"
+    if args.reuse_from is not None and args.reuse_from.resolve() == out.resolve():
+        raise SystemExit(f"--reuse-from {args.reuse_from} is this run's own folder, which a run starts by removing: "
+                         f"copy it elsewhere first (cp -r {out} {out}_base) and pass the copy")
     shutil.rmtree(out, ignore_errors=True)
     if args.reuse_from is not None:
         if not (args.reuse_from / "run.json").is_file():

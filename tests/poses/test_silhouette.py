@@ -141,6 +141,23 @@ def test_refinement_brings_drifted_poses_closer_to_the_truth():
     assert rel_err(refined) < 0.9 * rel_err(start)
 
 
+def test_refinement_leaves_the_poses_alone_when_no_poses_make_the_masks_agree():
+    """``max_end_misfit``: masks that disagree with each other (every other frame's mask 12 pixels off, as
+    a background model's can be) stay far from agreeing after the refinement, many times the misfit that
+    right masks reach; over the limit the poses come back as they were, with the reason."""
+    poses, Ks, masks = _scene(thumb=True)
+    rough = [np.roll(m, 12 * (k % 2), axis=1) for k, m in enumerate(masks)]
+    cfg = SilhouetteConfig(iterations=40, views_per_step=4, rays_per_view=32, carving_views=12, samples=16,
+                           max_end_misfit=0.1)
+    _, right = refine_by_coherence(poses, Ks, masks, cfg)
+    out, info = refine_by_coherence(poses, Ks, rough, cfg)
+    assert right["misfit_after"] < 0.1 and "skipped" not in right, right
+    assert info["misfit_after"] > 5 * right["misfit_after"] + 0.1, (info, right)
+    assert not info["kept"] and "still disagree after it" in info["skipped"] and np.array_equal(out, poses)
+    with pytest.raises(ValueError, match="max_end_misfit"):
+        SilhouetteConfig(max_end_misfit=-1.0)
+
+
 def test_silhouette_settings_are_checked_by_hybrid():
     from showme.errors import ShowmeError
     from showme.poses.base import get_method
@@ -160,3 +177,20 @@ def test_showme_info_says_what_the_silhouette_check_left_out(tmp_path):
     pf = PosesFile("s", "hybrid", {"0000000000": np.eye(4)}, True, info={"silhouette_check": check})
     line = format_poses_file_summary(poses_file_summary(write_poses(tmp_path / "p.json", pf)))
     assert "silhouette check: 17 of 250 SfM frames left out (1 model(s) whole)" in line
+
+
+def test_showme_info_says_what_sfms_silhouette_refinement_did(tmp_path):
+    from showme.data.poses_file import PosesFile, write_poses
+    from showme.data.summary import format_poses_file_summary, poses_file_summary
+
+    def line(refined):
+        pf = PosesFile("s", "sfm", {"0000000000": np.eye(4)}, False, info={"features": "sift", "silhouette_refine": refined})
+        return format_poses_file_summary(poses_file_summary(write_poses(tmp_path / "p.json", pf)))
+
+    done = {"kept": True, "misfit_before": 0.014, "misfit_after": 0.001, "median_correction_deg": 1.88,
+            "max_correction_deg": 4.27}
+    assert "silhouette refinement: corrections 1.9° median, 4.3° at most" in line(done)
+    rough = {"kept": False, "misfit_before": 0.357, "misfit_after": 0.311,
+             "skipped": "the masks still disagree after it (misfit 0.311 > 0.1): too rough to refine with"}
+    assert "refinement: not applied: the masks still disagree after it (misfit 0.311 > 0.1)" in line(rough)
+    assert "silhouette refinement" not in line(None)

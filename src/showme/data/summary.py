@@ -98,10 +98,12 @@ def poses_file_summary(path: str | Path) -> dict:
     elif pf.info.get("sfm_features"):  # hybrid: the features of the SfM run inside it
         out["features"] = pf.info["sfm_features"]
     refined = pf.info.get("silhouette_refine") if "features" in pf.info else None
-    if refined and "kept" in refined:  # sfm's refinement of its largest model against the masks
-        out["silhouette_refine"] = (f"corrections {refined['median_correction_deg']:.1f}° median, "
-                                    f"{refined['max_correction_deg']:.1f}° at most" if refined["kept"]
-                                    else "did not lower the misfit, not kept")
+    if refined:  # sfm's refinement of its largest model against the masks
+        if refined.get("kept"):
+            out["silhouette_refine"] = (f"corrections {refined['median_correction_deg']:.1f}° median, "
+                                        f"{refined['max_correction_deg']:.1f}° at most")
+        else:
+            out["silhouette_refine"] = "not applied: " + refined.get("skipped", "it did not lower the misfit")
     check = pf.info.get("silhouette_check")
     if check and "frames_checked" in check:  # hybrid's check of its SfM frames against the masks' hull
         models = check.get("models_dropped") or []

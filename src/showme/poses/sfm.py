@@ -46,7 +46,9 @@
   rays meet the visual hull of the other frames (:func:`showme.poses.silhouette.refine_by_coherence`).
   A texture-poor object's keypoints follow its shading, which slides over the surface as it turns under
   a light fixed to the camera, and bend the model by a few degrees that the tracks allow; the masks do
-  not slide (on the bench: the bleach cleanser 60.9% -> 92.6% @(5cm & 10°), docs/benchmarks.md).
+  not slide (on the bench: the bleach cleanser 60.9% -> 92.6% @(5cm & 10°), docs/benchmarks.md). Masks
+  that the refined poses still do not make agree (``silhouette.max_end_misfit``: the background model's
+  on a user's video) are too rough to refine with: the poses are left as mapped.
   The scale is unknown (``metric_scale: false``); the other models are kept
   in the poses file's ``info`` (for the hybrid method).
 A failed reconstruction (no model) is a poses file with every frame ``null`` and the reason in
@@ -167,8 +169,10 @@ def sfm_features(seq: Sequence, features: str) -> str:
 
 #: the silhouette refinement's settings over :class:`~showme.poses.silhouette.SilhouetteConfig`'s: two thirds
 #: of the rays, samples and carving frames a step (a third of the time; on the bleach cleanser 92.6% @(5cm & 10°)
-#: against 88.7% with the check's settings, docs/benchmarks.md)
-SFM_SILHOUETTE = {"rays_per_view": 64, "samples": 32, "carving_views": 32}
+#: against 88.7% with the check's settings), and the refined poses kept only when they bring the misfit under
+#: 0.1 (the bench's own masks: 0.0001-0.028 after it; `bench_run.py`'s video with the background model's masks:
+#: 0.36 -> 0.31, and refined there its rotation error went from 2.48° to 4.07°; docs/benchmarks.md)
+SFM_SILHOUETTE = {"rays_per_view": 64, "samples": 32, "carving_views": 32, "max_end_misfit": 0.1}
 #: unless ``silhouette.iterations`` is set, the refinement takes enough steps for each frame's rays to be drawn
 #: this many times on average (from 291 frames on: SilhouetteConfig's 400 steps, its cap), and at least
 #: :data:`SILHOUETTE_MIN_ITERATIONS`

@@ -55,6 +55,9 @@ class SilhouetteConfig:
     sigma_step_deg: float = 0.5  # prior on a correction's change from one frame to the next
     sigma_deg: float = 30.0  # prior on a correction's size
     min_frames: int = 12  # fewer frames with a mask: nothing checked or refined
+    # refine_by_coherence keeps its poses only when they bring the misfit under this: masks that no poses
+    # make agree are too rough to pull the poses with (None: no limit)
+    max_end_misfit: float | None = None
     seed: int = 0
 
     def to_dict(self) -> dict:
@@ -69,6 +72,8 @@ class SilhouetteConfig:
                 raise ValueError(f"{key}={getattr(self, key)} must be a positive count")
         if self.iterations < 0:
             raise ValueError(f"iterations={self.iterations} must be >= 0")
+        if self.max_end_misfit is not None and not self.max_end_misfit >= 0:
+            raise ValueError(f"max_end_misfit={self.max_end_misfit} must be >= 0 (or None: no limit)")
 
 
 class Frames:
@@ -269,10 +274,14 @@ def refine_by_coherence(poses: np.ndarray, Ks: np.ndarray, masks: list[np.ndarra
     with torch.no_grad():
         R, t = corrected_poses(R0, t0, xi * free, centre, radius)
         after = float(misfit(R, t, check_views, check_carvers, check_uv).mean())
-    kept = after < before
+    rough = cfg.max_end_misfit is not None and after > cfg.max_end_misfit
+    kept = after < before and not rough
     rot = np.degrees(np.linalg.norm(xi.detach().cpu().numpy()[seen, :3], axis=1))
     info.update(misfit_before=before, misfit_after=after, kept=kept, median_correction_deg=float(np.median(rot)),
                 max_correction_deg=float(rot.max()))
+    if rough:
+        info["skipped"] = (f"the masks still disagree after it (misfit {after:.3f} > {cfg.max_end_misfit}): too rough "
+                           "to refine with")
     logger.info("silhouette coherence: misfit %.3f -> %.3f (%s), corrections median %.1f°, max %.1f°", before,
                 after, "kept" if kept else "not kept", info["median_correction_deg"], info["max_correction_deg"])
     if not kept:
