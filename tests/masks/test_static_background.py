@@ -61,3 +61,23 @@ def test_a_pixel_never_uncovered_is_unknown_not_the_object_colour():
     assert unknown.sum() < 2 * 36  # and little else
     err = np.linalg.norm(est - bg, axis=2)
     assert err[22:32, 30:40].max() < 10  # the rest of the patch is repaired
+
+
+def test_grabcut_refinement_does_not_depend_on_what_ran_before_it():
+    """GrabCut starts its colour models from OpenCV's global random generator: the refinement seeds it, so a
+    frame's mask is the same after other random draws in the process (unseeded, 6 pixels of this crop's
+    mask differed, and a second SfM run in one process got other models)."""
+    import cv2
+
+    from showme.masks.background import grabcut_refine
+
+    rng = np.random.default_rng(17)
+    rgb = cv2.GaussianBlur((rng.random((120, 160, 3)) * 255).astype(np.uint8), (0, 0), 2)
+    rgb[30:90, 40:120] = (rgb[30:90, 40:120] * 0.6 + 40).astype(np.uint8)
+    mask = np.zeros((120, 160), bool)
+    mask[34:86, 44:116] = True
+    first = grabcut_refine(rgb, mask, band=10)
+    for _ in range(50):
+        cv2.randu(np.zeros((3, 3)), 0, 1)
+    again = grabcut_refine(rgb, mask, band=10)
+    assert first.any() and np.array_equal(first, again)

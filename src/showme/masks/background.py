@@ -85,6 +85,9 @@ def grabcut_refine(rgb: np.ndarray, mask: np.ndarray, band: int = 25, iterations
     labels[mc > 0] = cv2.GC_PR_FGD
     labels[cv2.erode(mc, disc(4)) > 0] = cv2.GC_FGD
     bgd, fgd = np.zeros((1, 65)), np.zeros((1, 65))
+    # GrabCut's colour models start from OpenCV's global random generator: seeded here, a frame's mask is the
+    # same whatever ran before it in the process (unseeded, a second run in one process got other masks)
+    cv2.setRNGSeed(0)
     try:
         cv2.grabCut(crop, labels, None, bgd, fgd, iterations, cv2.GC_INIT_WITH_MASK)
     except cv2.error:  # degenerate colour models (a flat crop): keep the difference mask
