@@ -126,6 +126,14 @@ def dilated_mask(mask: np.ndarray, kernel: np.ndarray, grey: np.ndarray | None =
     return grown.astype(np.uint8)
 
 
+def _unpacked(packed: tuple[np.ndarray, tuple[int, int]] | None) -> np.ndarray | None:
+    """``HxW`` bool mask from ``(np.packbits(mask), (H, W))``, or ``None``."""
+    if packed is None:
+        return None
+    bits, shape = packed
+    return np.unpackbits(bits, count=shape[0] * shape[1]).reshape(shape).astype(bool)
+
+
 def robust_adjustment(rec, scale_px: float, refine_focal: bool, num_threads: int) -> None:
     """One bundle adjustment of the COLMAP reconstruction ``rec`` (in place) with a Cauchy loss of scale
     ``scale_px`` pixels on the reprojection errors, the principal point and distortion held (the focal
@@ -447,6 +455,10 @@ class StructureFromMotion(PoseMethod):
                 logger.warning("%s [sfm]: point tracks need hand-object masks (masks: none): left out", seq.seq_id)
             use_tracks = fallback_tracks = False
         names, factors, track_grey, track_masks = [], [], [], []
+        # the hand-object masks as the source gives them, bit-packed, for the silhouette refinement after the
+        # mapping (a background model's mask costs a GrabCut a frame: computed once)
+        keep_masks = c.silhouette_refine != "off" and masks.source != "none"
+        packed_masks: dict[str, tuple[np.ndarray, tuple[int, int]]] = {}
         timings = {}
         t0 = time.perf_counter()
         for i, fid in enumerate(progress(seq.frame_ids, f"preparing {seq.seq_id} for SfM")):
@@ -456,6 +468,8 @@ class StructureFromMotion(PoseMethod):
             name = f"{fid}.png"
             cv2.imwrite(str(img_dir / name), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
             m = masks(fid)
+            if m is not None and keep_masks:
+                packed_masks[fid] = (np.packbits(np.asarray(m, bool)), m.shape)
             if m is not None and static_filter:
                 m = moving_mask(grey, i, m)
             if use_tracks or fallback_tracks:
@@ -541,7 +555,7 @@ class StructureFromMotion(PoseMethod):
         refined = None
         if models and self._refines_by_silhouettes(masks.source, len(models[0]), len(names)):
             t0 = time.perf_counter()
-            models[0], refined = self._silhouette_refined(seq, models[0], masks)
+            models[0], refined = self._silhouette_refined(seq, models[0], lambda f: _unpacked(packed_masks.get(f)))
             timings["silhouette_refine_s"] = time.perf_counter() - t0
         info = {"pairing": pairing, "num_models": len(models), "model_sizes": [len(m) for m in models],
                 "object_centres": centres,  # median of each model's 3-D points (hand-object pixels only)
@@ -577,10 +591,11 @@ class StructureFromMotion(PoseMethod):
             return False
         return c.silhouette_refine == "on" or registered >= c.silhouette_min_share * num_frames
 
-    def _silhouette_refined(self, seq: Sequence, model: dict, masks: MaskSource) -> tuple[dict, dict]:
+    def _silhouette_refined(self, seq: Sequence, model: dict, masks: Callable[[str], np.ndarray | None]
+                            ) -> tuple[dict, dict]:
         """``model`` (frame -> ``cam_from_obj``, the model's units) with every pose corrected so that the
-        frames' hand-object masks agree (:func:`showme.poses.silhouette.refine_by_coherence`), and what
-        the refinement did."""
+        frames' hand-object masks (``masks``: frame -> ``HxW`` bool or ``None``) agree
+        (:func:`showme.poses.silhouette.refine_by_coherence`), and what the refinement did."""
         from showme.poses.silhouette import SilhouetteConfig, refine_by_coherence
 
         frames = [f for f in seq.frame_ids if f in model]
