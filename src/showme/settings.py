@@ -70,6 +70,19 @@ class Settings:
         raise ShowmeError(f"{self.owner or type(self).__name__}: setting '{self.key_prefix}{key}' must be {must}, "
                           f"not {getattr(self, key)!r}", None, fix or f"change --set {self.key_prefix}{key}=...")
 
+    def check_config(self, key: str, config: type) -> None:
+        """The dict setting ``key`` must be keyword arguments that the dataclass ``config`` (a plain
+        configuration, such as :class:`~showme.poses.silhouette.SilhouetteConfig`) knows and accepts."""
+        known = {f.name for f in dataclasses.fields(config)}
+        unknown = sorted(set(getattr(self, key)) - known)
+        if unknown:
+            self.fail(key, f"a dict of {config.__name__} settings ({', '.join(unknown)} is not one)",
+                      f"use some of {', '.join(sorted(known))}")
+        try:
+            config(**getattr(self, key))
+        except ValueError as e:
+            self.fail(key, f"a dict of {config.__name__} settings ({e})", f"change --set {key}.KEY=...")
+
     def check_overrides(self, key: str, overrides: dict, exclude: tuple[str, ...] = ()) -> None:
         """``overrides`` (the dict setting ``key``: settings of a stage or a pass) must name settings of
         this class other than ``exclude``, each of its type."""

@@ -361,5 +361,9 @@ def test_silhouette_refinement_runs_on_models_of_most_frames_with_masks(monkeypa
         seq = SimpleNamespace(seq_id="s", frame_ids=sorted(model), intrinsics=lambda fid=None: camera)
         get_method("sfm", conf)._silhouette_refined(seq, model, lambda f: None)
     assert steps == [400, 100, 275, 250]
-    with pytest.raises(ShowmeError, match="sfm: setting 'silhouette'.*--set silhouette.iterations"):
+    with pytest.raises(ShowmeError, match=r"sfm: setting 'silhouette' must be a dict of SilhouetteConfig settings "
+                                          r"\(bogus is not one\).*use some of .*iterations"):
         get_method("sfm", {"silhouette": {"bogus": 1}})
+    with pytest.raises(ShowmeError, match=r"sfm: setting 'silhouette' must be a dict of SilhouetteConfig settings "
+                                          r"\(max_end_misfit=-1.0 must be >= 0"):
+        get_method("sfm", {"silhouette.max_end_misfit": -1.0})

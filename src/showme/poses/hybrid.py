@@ -211,15 +211,7 @@ class HybridSettings(MaskSettings):
                       "see `showme methods sfm`")
         SfmSettings.from_dict(self.sfm)
         for key, cfg in (("odometry", OdometryConfig), ("ba", JointBAConfig), ("silhouette", SilhouetteConfig)):
-            known = {f.name for f in dc_fields(cfg)}
-            unknown = sorted(set(getattr(self, key)) - known)
-            if unknown:
-                self.fail(key, f"a dict of {cfg.__name__} settings ({', '.join(unknown)} is not one)",
-                          f"use some of {', '.join(sorted(known))}")
-            try:
-                cfg(**getattr(self, key))
-            except ValueError as e:
-                self.fail(key, f"a dict of {cfg.__name__} settings ({e})", f"change --set {key}.KEY=...")
+            self.check_config(key, cfg)
 
 
 @register

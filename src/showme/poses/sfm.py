@@ -390,10 +390,7 @@ class SfmSettings(MaskSettings):
             self.fail("silhouette_min_share", "within 0-1", "e.g. --set silhouette_min_share=0.9")
         from showme.poses.silhouette import SilhouetteConfig
 
-        try:
-            SilhouetteConfig(**self.silhouette)
-        except (TypeError, ValueError) as e:
-            self.fail("silhouette", f"SilhouetteConfig's keys and values ({e})", "e.g. --set silhouette.iterations=200")
+        self.check_config("silhouette", SilhouetteConfig)
         if not 0.0 <= self.verify_min_inlier_ratio <= 1.0:
             self.fail("verify_min_inlier_ratio", "within 0-1", "e.g. --set verify_min_inlier_ratio=0.5")
         if self.max_matches_per_pair < 0:
