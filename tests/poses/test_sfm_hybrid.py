@@ -339,7 +339,7 @@ def test_silhouette_refinement_takes_the_bend_out_of_a_model(sfm_result, hand_se
     assert after < 0.75 * before, (before, after)
 
 
-def test_silhouette_refinement_runs_on_models_of_most_frames_with_masks(monkeypatch, hand_seq):
+def test_silhouette_refinement_runs_on_models_of_half_the_frames_or_more_with_masks(monkeypatch, hand_seq):
     """``silhouette_refine: auto`` refines a model that registers at least ``silhouette_min_share`` of the
     frames, never without masks; a short video takes fewer steps (each frame drawn as often as in a
     300-frame one), unless ``silhouette.iterations`` is set; a bad key is a one-line error."""
@@ -348,7 +348,7 @@ def test_silhouette_refinement_runs_on_models_of_most_frames_with_masks(monkeypa
     from showme.poses.base import get_method
 
     sfm = get_method("sfm")
-    assert sfm._refines_by_silhouettes("sequence", 270, 300) and not sfm._refines_by_silhouettes("sequence", 269, 300)
+    assert sfm._refines_by_silhouettes("sequence", 150, 300) and not sfm._refines_by_silhouettes("sequence", 149, 300)
     assert not sfm._refines_by_silhouettes("none", 300, 300)
     assert get_method("sfm", {"silhouette_refine": "on"})._refines_by_silhouettes("background", 12, 300)
     assert not get_method("sfm", {"silhouette_refine": "off"})._refines_by_silhouettes("sequence", 300, 300)

@@ -97,6 +97,10 @@ def poses_file_summary(path: str | Path) -> dict:
         out["pairing"] = pf.info.get("pairing")
     elif pf.info.get("sfm_features"):  # hybrid: the features of the SfM run inside it
         out["features"] = pf.info["sfm_features"]
+    merged = [m for m in (pf.info.get("merged_models") or []) if m.get("merged")] if "features" in pf.info else []
+    if merged:  # sfm's later models placed into its largest one by their shared frames
+        out["merged_models"] = (f"{len(merged)} later model(s) placed into the largest "
+                                f"(+{sum(m.get('added', 0) for m in merged)} frames)")
     refined = pf.info.get("silhouette_refine") if "features" in pf.info else None
     if refined:  # sfm's refinement of its largest model against the masks
         if refined.get("kept"):
@@ -122,6 +126,8 @@ def format_poses_file_summary(s: dict) -> str:
         line += f", masks {s['mask_source']}"
     if s.get("pairing"):
         line += f", pairing {s['pairing']}"
+    if s.get("merged_models"):
+        line += f", models merged: {s['merged_models']}"
     if s.get("silhouette_refine"):
         line += f", silhouette refinement: {s['silhouette_refine']}"
     if s.get("silhouette_check"):

@@ -41,8 +41,11 @@
   COLMAP's global mapper (GLOMAP: rotation averaging, then positions; ``global``), or the global
   one when the incremental one leaves frames out (``both``); the largest model wins; frames it does
   not register are ``null``; a last robust bundle adjustment of every model (``robust_ba_px``);
-- ``silhouette_refine`` (``auto``: with hand-object masks, when the largest model registers at least
-  ``silhouette_min_share`` of the frames): the largest model's poses corrected so that every frame's mask
+- ``merge_models``: a later model that shares frames with the largest is placed into it by the 3-D points
+  both triangulated from the shared frames' keypoints (:mod:`showme.poses.model_merge`; COLMAP starts a
+  new model where it cannot extend the current one, and the new one may register some of its frames);
+- ``silhouette_refine`` (``auto``: with hand-object masks, when the largest model, merged, registers at
+  least ``silhouette_min_share`` of the frames): the largest model's poses corrected so that every frame's mask
   rays meet the visual hull of the other frames (:func:`showme.poses.silhouette.refine_by_coherence`).
   A texture-poor object's keypoints follow its shading, which slides over the surface as it turns under
   a light fixed to the camera, and bend the model by a few degrees that the tracks allow; the masks do
@@ -74,6 +77,7 @@ from showme.log import logger, progress
 from showme.outputs import write_text
 from showme.poses.ba_covariance import focal_std
 from showme.poses.base import PoseMethod, register
+from showme.poses.model_merge import model_poses
 from showme.poses.features.backends import build as build_backend
 from showme.poses.features.backends import BACKENDS, get_backend
 from showme.masks import MaskSettings, MaskSource
@@ -372,12 +376,17 @@ class SfmSettings(MaskSettings):
         "(showme.poses.silhouette: every frame's mask rays meet the visual hull of the others; auto: with "
         "masks, when the model registers at least silhouette_min_share of the frames): the features of a "
         "texture-poor object follow its shading, which slides over the surface, and bend the model")
-    silhouette_min_share: float = setting(0.9, "silhouette_refine auto: the least share of the frames (0-1) the "
-                                               "largest model registers (on the bench's models with gaps, on: the "
-                                               "cube 8.7 -> 12.1%, the sphere's wrong model 2.4 -> 2.3%, the "
-                                               "uniform can 40.9%; a model with gaps is left as mapped)")
+    silhouette_min_share: float = setting(0.5, "silhouette_refine auto: the least share of the frames (0-1) the "
+                                               "largest model registers, after the merge (the hull needs views "
+                                               "from around the object; the bench's cube merged to 257 of 300 "
+                                               "frames is refined, its sphere at 128 is not)")
     silhouette: dict = setting(dict(SFM_SILHOUETTE), "settings of the silhouette refinement over SilhouetteConfig's "
                                "(showme.poses.silhouette)")
+    merge_models: bool = setting(
+        True, "a later model that shares frames with the largest placed into it by their shared 3-D points "
+        "(showme.poses.model_merge; COLMAP starts a new model where it cannot extend the current one, and the "
+        "new one may register some of the same frames)")
+    merge: dict = setting({}, "settings of the model merge over MergeConfig's (showme.poses.model_merge)")
     fold_max_rot_deg: float = setting(
         40.0, "all_pairs_fallback: the largest model from every pair is kept only when its rotations agree with "
         "the hand's within this (median, degrees; with loop_prior hand): a symmetric object's sides matched "
@@ -387,10 +396,13 @@ class SfmSettings(MaskSettings):
         if self.features not in BACKENDS and self.features != "auto":
             self.fail("features", "one of auto, " + ", ".join(BACKENDS), f"e.g. --set features={DEFAULT_FEATURES}")
         if not 0.0 <= self.silhouette_min_share <= 1.0:
-            self.fail("silhouette_min_share", "within 0-1", "e.g. --set silhouette_min_share=0.9")
+            self.fail("silhouette_min_share", "within 0-1", "e.g. --set silhouette_min_share=0.5")
         from showme.poses.silhouette import SilhouetteConfig
 
         self.check_config("silhouette", SilhouetteConfig)
+        from showme.poses.model_merge import MergeConfig
+
+        self.check_config("merge", MergeConfig)
         if not 0.0 <= self.verify_min_inlier_ratio <= 1.0:
             self.fail("verify_min_inlier_ratio", "within 0-1", "e.g. --set verify_min_inlier_ratio=0.5")
         if self.max_matches_per_pair < 0:
@@ -528,27 +540,28 @@ class StructureFromMotion(PoseMethod):
             for rec in recs.values():
                 robust_adjustment(rec, c.robust_ba_px, c.refine_focal, c.num_threads)
             timings["robust_ba_s"] = time.perf_counter() - t0
+        # the models, largest first (a stable sort: ties keep COLMAP's order)
+        recs = sorted((r for r in (recs or {}).values() if r.num_reg_images() > 0), key=lambda r: r.num_reg_images(),
+                      reverse=True)
+        merged = None
+        if c.merge_models and len(recs) > 1:
+            # a later model that shares frames with the largest (COLMAP started it where it could not extend
+            # the first) placed into the largest's frame by their shared 3-D points, then refined as one below
+            t0 = time.perf_counter()
+            merged = self._merged(seq, recs)
+            timings["merge_s"] = time.perf_counter() - t0
         models, centres, depth_scales, cameras, focal_stds, tracks = [], [], [], [], [], []
-        for rec in (recs or {}).values():
-            poses = {}
-            for image in rec.images.values():
-                if not image.has_pose:
-                    continue
-                M = np.asarray(image.cam_from_world().matrix())
-                poses[Path(image.name).stem] = make_transform(M[:3, :3], M[:3, 3])
-            if poses:
-                pts = np.array([p.xyz for p in rec.points3D.values()]) if len(rec.points3D) else np.zeros((0, 3))
-                models.append(poses)
-                centres.append(np.median(pts, axis=0).tolist() if len(pts) else None)
-                depth_scales.append(depth_scale(seq, rec) if seq.has_depth else None)
-                cameras.append([list(map(float, cam.params)) for cam in rec.cameras.values()])
-                focal_stds.append([focal_std(rec, cid) for cid in rec.cameras.keys()] if c.refine_focal else None)
-                tracks.append(model_tracks(rec))
-        order = sorted(range(len(models)), key=lambda i: len(models[i]), reverse=True)
-        models, centres = [models[i] for i in order], [centres[i] for i in order]
-        depth_scales = [depth_scales[i] for i in order]
-        cameras, focal_stds = [cameras[i] for i in order], [focal_stds[i] for i in order]
-        save_tracks(work / "tracks.npz", [tracks[i] for i in order])
+        for i, rec in enumerate(recs):
+            if merged is not None and i in merged["models"][1:]:
+                continue  # inside the largest model now
+            pts = np.array([p.xyz for p in rec.points3D.values()]) if len(rec.points3D) else np.zeros((0, 3))
+            models.append(merged["poses"] if merged is not None and i == 0 else model_poses(rec))
+            centres.append(np.median(pts, axis=0).tolist() if len(pts) else None)
+            depth_scales.append(depth_scale(seq, rec) if seq.has_depth else None)
+            cameras.append([list(map(float, cam.params)) for cam in rec.cameras.values()])
+            focal_stds.append([focal_std(rec, cid) for cid in rec.cameras.keys()] if c.refine_focal else None)
+            tracks.append(model_tracks(rec))
+        save_tracks(work / "tracks.npz", tracks)
         refined = None
         if models and self._refines_by_silhouettes(masks.source, len(models[0]), len(names)):
             t0 = time.perf_counter()
@@ -565,6 +578,8 @@ class StructureFromMotion(PoseMethod):
                 "other_models": [{f: T.tolist() for f, T in m.items()} for m in models[1:]],
                 "features": backend.name, "point_tracks": use_tracks, "mask_source": masks.source,
                 "all_pairs": all_pairs is not None,  # the model came from matching every pair (all_pairs_fallback)
+                # the later models placed into the largest (merge_models): sizes, shared frames, point pairs
+                "merged_models": None if merged is None else merged["tried"],
                 "contrast_factor": round(seq_factor, 3),  # the thresholds' scale (1: ordinary contrast)
                 # the largest model's silhouette refinement (misfit before / after, corrections), or None
                 "silhouette_refine": refined,
@@ -579,6 +594,21 @@ class StructureFromMotion(PoseMethod):
                         len(best), len(names))
         return PosesFile(seq.seq_id, self.name, {f: best.get(f) for f in seq.frame_ids}, False,
                          settings={"method": self.name, **c.to_dict(), "mask_source": masks.source}, info=info)
+
+    def _merged(self, seq: Sequence, recs: list) -> dict | None:
+        """The models of ``recs`` (largest first) that :func:`showme.poses.model_merge.merge_into_largest` places
+        into the first: ``poses`` (frame id -> ``cam_from_obj``, the first model's units), ``models`` (the indices
+        merged, 0 first) and ``tried`` (one entry per model that shares a frame with it); ``None`` when none is
+        placed."""
+        from showme.poses.model_merge import MergeConfig, merge_into_largest
+
+        poses, used, tried = merge_into_largest(recs, MergeConfig(**self.conf.merge))
+        tried = [t for t in tried if t["shared_frames"] > 0]
+        if len(used) < 2:
+            return None
+        logger.info("%s [sfm]: %d model(s) placed into the largest, which now registers %d frames", seq.seq_id,
+                    len(used) - 1, len(poses))
+        return {"poses": poses, "models": used, "tried": tried}
 
     def _refines_by_silhouettes(self, mask_source: str, registered: int, num_frames: int) -> bool:
         """Whether the largest model (``registered`` of ``num_frames`` frames) is refined for silhouette
