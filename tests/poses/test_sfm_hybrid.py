@@ -313,13 +313,15 @@ def test_sfm_refines_its_model_by_the_silhouettes_and_says_so(sfm_result):
     ref = pf.info["silhouette_refine"]
     assert ref["kept"] and ref["misfit_after"] < ref["misfit_before"], ref
     assert pf.info["timings"]["silhouette_refine_s"] > 0
-    assert "silhouette refinement: corrections" in format_poses_file_summary(poses_file_summary(path))
+    assert "silhouette refinement: 2 passes, corrections" in format_poses_file_summary(poses_file_summary(path))
 
 
 def test_silhouette_refinement_takes_the_bend_out_of_a_model(sfm_result, hand_seq):
     """A model bent as a texture-poor object's sliding keypoints bend it (a rotation about one axis that
     grows from -4° to +4° through the video): sfm's refinement, the code path its models take, brings
-    the poses back towards the truth."""
+    the poses back towards the truth. Its first pass takes most of the bend out; on these 40 frames the
+    second (the default's) fits the silhouettes closer (misfit 0.021 -> 0.002) but gives some back
+    (rotation error 3.31° bent, 2.11° after one pass, 2.59° after two): a short video's hull is loose."""
     from showme.geometry.rotations import rotvec_to_matrix
     from showme.geometry.transforms import make_transform
     from showme.masks import MaskSource
@@ -331,12 +333,14 @@ def test_silhouette_refinement_takes_the_bend_out_of_a_model(sfm_result, hand_se
     bend = np.radians(np.linspace(-4.0, 4.0, len(frames)))
     bent = {f: np.asarray(pf.poses[f]) @ make_transform(rotvec_to_matrix(np.array([0.0, a, 0.0])), np.zeros(3))
             for f, a in zip(frames, bend)}
-    refined, info = get_method("sfm")._silhouette_refined(seq, bent, MaskSource(seq, "auto"))
-    assert info["kept"] and sorted(refined) == sorted(bent)
     gt = seq.gt_poses()
     before = evaluate_rigid(bent, gt, metric_scale=False)["rot_err_deg"]
-    after = evaluate_rigid(refined, gt, metric_scale=False)["rot_err_deg"]
-    assert after < 0.75 * before, (before, after)
+    for passes, bound in ((1, 0.75), (2, 0.85)):
+        refined, info = get_method("sfm", {"silhouette_passes": passes})._silhouette_refined(
+            seq, bent, MaskSource(seq, "auto"))
+        assert info["kept"] and info["passes"] == passes and sorted(refined) == sorted(bent)
+        after = evaluate_rigid(refined, gt, metric_scale=False)["rot_err_deg"]
+        assert after < bound * before, (passes, before, after)
 
 
 def test_silhouette_refinement_runs_on_models_of_half_the_frames_or_more_with_masks(monkeypatch, hand_seq):
@@ -367,3 +371,39 @@ def test_silhouette_refinement_runs_on_models_of_half_the_frames_or_more_with_ma
     with pytest.raises(ShowmeError, match=r"sfm: setting 'silhouette' must be a dict of SilhouetteConfig settings "
                                           r"\(max_end_misfit=-1.0 must be >= 0"):
         get_method("sfm", {"silhouette.max_end_misfit": -1.0})
+
+
+def test_silhouette_refinement_passes_start_from_the_poses_the_last_one_kept(monkeypatch, hand_seq):
+    """``silhouette_passes``: each pass refines the poses the previous one kept, a pass that is not kept
+    ends them, and the corrections reported are those of all kept passes together."""
+    import showme.poses.silhouette as silhouette
+    from showme.errors import ShowmeError
+    from showme.geometry.rotations import rotation_about_axis
+    from showme.poses.base import get_method
+
+    calls = []
+
+    def one_degree_more(P, Ks, masks, cfg):  # kept twice (misfit 0.5 -> 0.3 -> 0.2), then not
+        calls.append(P.copy())
+        kept = len(calls) <= 2
+        out = P.copy()
+        out[:, :3, :3] = rotation_about_axis(np.array([0.0, 0.0, 1.0]), np.radians(1.0)) @ P[:, :3, :3]
+        before, after = [(0.5, 0.3), (0.3, 0.2), (0.2, 0.25)][len(calls) - 1]
+        return out, {"kept": kept, "misfit_before": before, "misfit_after": after, "median_correction_deg": 1.0,
+                     "max_correction_deg": 1.0}
+
+    monkeypatch.setattr(silhouette, "refine_by_coherence", one_degree_more)
+    camera = open_sequence(hand_seq).intrinsics()
+    model = {f"{i:010d}": np.eye(4) for i in range(40)}
+    seq = SimpleNamespace(seq_id="s", frame_ids=sorted(model), intrinsics=lambda fid=None: camera)
+    out, info = get_method("sfm")._silhouette_refined(seq, model, lambda f: None)  # two passes, the default
+    assert len(calls) == 2 and np.allclose(calls[1][0][:3, :3], out["0000000000"][:3, :3] @ np.linalg.inv(
+        rotation_about_axis(np.array([0.0, 0.0, 1.0]), np.radians(1.0))))
+    assert info["passes"] == 2 and info["kept"] and info["misfit_before"] == 0.5 and info["misfit_after"] == 0.2
+    assert info["median_correction_deg"] == pytest.approx(2.0) and info["max_correction_deg"] == pytest.approx(2.0)
+    calls.clear()
+    out, info = get_method("sfm", {"silhouette_passes": 4})._silhouette_refined(seq, model, lambda f: None)
+    assert len(calls) == 3 and info["passes"] == 2 and info["misfit_after"] == 0.2  # the third not kept: ended
+    assert info["median_correction_deg"] == pytest.approx(2.0)
+    with pytest.raises(ShowmeError, match="sfm: setting 'silhouette_passes' must be 1 or more"):
+        get_method("sfm", {"silhouette_passes": 0})

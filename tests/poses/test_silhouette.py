@@ -190,6 +190,8 @@ def test_showme_info_says_what_sfms_silhouette_refinement_did(tmp_path):
     done = {"kept": True, "misfit_before": 0.014, "misfit_after": 0.001, "median_correction_deg": 1.88,
             "max_correction_deg": 4.27}
     assert "silhouette refinement: corrections 1.9° median, 4.3° at most" in line(done)
+    assert "silhouette refinement: 2 passes, corrections 1.9° median" in line({**done, "passes": 2})
+    assert "silhouette refinement: corrections 1.9° median" in line({**done, "passes": 1})
     rough = {"kept": False, "misfit_before": 0.357, "misfit_after": 0.311,
              "skipped": "the masks still disagree after it (misfit 0.311 > 0.1): too rough to refine with"}
     assert "refinement: not applied: the masks still disagree after it (misfit 0.311 > 0.1)" in line(rough)

@@ -104,7 +104,9 @@ def poses_file_summary(path: str | Path) -> dict:
     refined = pf.info.get("silhouette_refine") if "features" in pf.info else None
     if refined:  # sfm's refinement of its largest model against the masks
         if refined.get("kept"):
-            out["silhouette_refine"] = (f"corrections {refined['median_correction_deg']:.1f}° median, "
+            passes = refined.get("passes")  # files before silhouette_passes have one pass and no count
+            out["silhouette_refine"] = ((f"{passes} passes, " if passes and passes > 1 else "")
+                                        + f"corrections {refined['median_correction_deg']:.1f}° median, "
                                         f"{refined['max_correction_deg']:.1f}° at most")
         else:
             out["silhouette_refine"] = "not applied: " + refined.get("skipped", "it did not lower the misfit")

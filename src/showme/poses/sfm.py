@@ -71,7 +71,7 @@ import numpy as np
 from showme.data.poses_file import PosesFile
 from showme.data.sequence import Sequence
 from showme.errors import ShowmeError
-from showme.geometry.rotations import robust_rotation_offset
+from showme.geometry.rotations import geodesic_distance, robust_rotation_offset
 from showme.geometry.transforms import make_transform
 from showme.log import logger, progress
 from showme.outputs import write_text
@@ -380,6 +380,8 @@ class SfmSettings(MaskSettings):
                                                "largest model registers, after the merge (the hull needs views "
                                                "from around the object; the bench's cube merged to 257 of 300 "
                                                "frames is refined, its sphere at 128 is not)")
+    silhouette_passes: int = setting(2, "passes of the silhouette refinement, each from the poses the last one "
+                                        "kept (a second one took the bench's bleach cleanser 92.6 -> 99.3%)")
     silhouette: dict = setting(dict(SFM_SILHOUETTE), "settings of the silhouette refinement over SilhouetteConfig's "
                                "(showme.poses.silhouette)")
     merge_models: bool = setting(
@@ -395,6 +397,8 @@ class SfmSettings(MaskSettings):
     def check(self) -> None:
         if self.features not in BACKENDS and self.features != "auto":
             self.fail("features", "one of auto, " + ", ".join(BACKENDS), f"e.g. --set features={DEFAULT_FEATURES}")
+        if self.silhouette_passes < 1:
+            self.fail("silhouette_passes", "1 or more", "e.g. --set silhouette_passes=2 (silhouette_refine=off: none)")
         if not 0.0 <= self.silhouette_min_share <= 1.0:
             self.fail("silhouette_min_share", "within 0-1", "e.g. --set silhouette_min_share=0.5")
         from showme.poses.silhouette import SilhouetteConfig
@@ -632,12 +636,29 @@ class StructureFromMotion(PoseMethod):
             # frame to be drawn as often as a 300-frame one is in 400
             need = int(np.ceil(SILHOUETTE_DRAWS_PER_FRAME * len(frames) / cfg.views_per_step))
             cfg.iterations = min(cfg.iterations, max(SILHOUETTE_MIN_ITERATIONS, need))
-        P, info = refine_by_coherence(np.stack([model[f] for f in frames]),
-                                      np.stack([seq.intrinsics(f).K for f in frames]),
-                                      [masks(f) for f in frames], cfg)
-        info = {k: v for k, v in info.items() if k != "settings"}
+        start = np.stack([model[f] for f in frames])
+        Ks, frame_masks = np.stack([seq.intrinsics(f).K for f in frames]), [masks(f) for f in frames]
+        # passes: each starts again from the poses the last one kept (the object's extent measured anew, the
+        # step size high again); one pass of 400 steps leaves part of a bend in (on the bench a second pass
+        # took the bleach cleanser 92.6 -> 99.3%, a pass of twice the steps 98.0%)
+        P, passes = start, []
+        for _ in range(self.conf.silhouette_passes):
+            refined, info = refine_by_coherence(P, Ks, frame_masks, cfg)
+            passes.append(info)
+            if not info.get("kept"):
+                break
+            P = refined
+        info = {k: v for k, v in passes[0].items() if k not in ("settings", "median_correction_deg",
+                                                                "max_correction_deg")}
+        kept = [i for i in passes if i.get("kept")]
+        info.update(kept=bool(kept), passes=len(kept))
+        if kept:
+            info["misfit_after"] = kept[-1]["misfit_after"]
+            info.pop("skipped", None)
+            rot = np.degrees(geodesic_distance(start[:, :3, :3], P[:, :3, :3]))
+            info.update(median_correction_deg=float(np.median(rot)), max_correction_deg=float(rot.max()))
         logger.info("%s [sfm]: silhouette refinement of %d frames: %s", seq.seq_id, len(frames),
-                    "kept" if info.get("kept") else info.get("skipped", "not kept"))
+                    f"kept ({len(kept)} pass(es))" if kept else info.get("skipped", "not kept"))
         return {f: make_transform(P[i][:3, :3], P[i][:3, 3]) for i, f in enumerate(frames)}, info
 
     def _map(self, seq: Sequence, db: Path, img_dir: Path, models_dir: Path, num_frames: int, seq_factor: float,
