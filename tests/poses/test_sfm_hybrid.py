@@ -407,3 +407,31 @@ def test_silhouette_refinement_passes_start_from_the_poses_the_last_one_kept(mon
     assert info["median_correction_deg"] == pytest.approx(2.0)
     with pytest.raises(ShowmeError, match="sfm: setting 'silhouette_passes' must be 1 or more"):
         get_method("sfm", {"silhouette_passes": 0})
+
+
+def test_hybrid_bridges_the_largest_models_short_gaps_with_its_own_motion():
+    """``gap_interp_max``: frames in a gap of at most that many frames between the largest model's frames
+    (a smaller model's there, placed by the hand, or none) take the poses interpolated between the gap's
+    two ends, which for an object turning and moving at a constant rate are the true ones; a longer gap
+    keeps what it had."""
+    from showme.geometry.rotations import geodesic_distance, rotvec_to_matrix
+    from showme.geometry.transforms import make_transform
+    from showme.poses.hybrid import Hybrid
+
+    frames = [f"{i:010d}" for i in range(40)]
+    truth = {f: make_transform(rotvec_to_matrix(np.array([0.0, 0.03 * i, 0.01 * i])),
+                               np.array([0.002 * i, 0.0, 0.5])) for i, f in enumerate(frames)}
+    short, long = frames[10:14], frames[25:37]  # 4 and 12 frames the largest model misses
+    backbone = [f for f in frames if f not in short + long]
+    off = make_transform(rotvec_to_matrix(np.array([0.2, 0.0, 0.0])), np.array([0.03, 0.0, 0.0]))
+    out = {f: truth[f] for f in backbone}
+    out.update({f: off @ truth[f] for f in short[:2] + long[:3]})  # a smaller model's frames, 11° and 3 cm off
+    out.update({f: None for f in short[2:] + long[3:]})
+    n = Hybrid._interpolate_short_gaps(out, frames, backbone, max_gap=10)
+    assert n == len(short)
+    for f in short:
+        assert np.degrees(geodesic_distance(out[f][:3, :3], truth[f][:3, :3])) < 1e-6
+        assert np.allclose(out[f][:3, 3], truth[f][:3, 3], atol=1e-9)
+    assert all(np.allclose(out[f], off @ truth[f]) for f in long[:3]) and all(out[f] is None for f in long[3:])
+    assert Hybrid._interpolate_short_gaps(out, frames, backbone, max_gap=12) == len(short) + len(long)
+    assert np.degrees(geodesic_distance(out[long[0]][:3, :3], truth[long[0]][:3, :3])) < 1e-6

@@ -177,6 +177,12 @@ class HybridSettings(MaskSettings):
         40.0, "the largest SfM model too is dropped when its rotations disagree with the hand's by more (median), "
         "degrees: a wrong model of a symmetric object (right ones disagree by 7-19 on the bench)")
     sigma_frames: float = setting(1.0, "Gaussian width of the final smoothing, frames")
+    gap_interp_max: int = setting(
+        10, "RGB-only route: a gap of at most this many frames between the largest SfM model's frames takes "
+            "the poses interpolated between its two ends (the object's own motion) instead of a smaller "
+            "model's poses or the hand's motion, both placed by the hand, whose error is larger than what the "
+            "object moves over a short gap; on the bench 86.5 -> 88.0% @(5cm & 10deg), the same from 10 to "
+            "300 (0: off)")
     scale_from: Literal["auto", "hand"] = setting("auto", "SfM's scale from the sensor depth when there is one "
                                                           "(auto), or from the hand")
     depth: Literal["auto", "on", "off"] = setting("auto", "the RGB-D odometry backbone (auto: when there is depth)")
@@ -292,6 +298,7 @@ class Hybrid(PoseMethod):
                 sims.pop(k["model"], None)
                 if k["model"] == 0 and not metric:  # the unplaced backbone gone: the hand's metric frame is left
                     metric = True
+        n_interp = 0
         if odo is not None:
             # the odometry is the backbone; SfM and then the hand (both placed in its frame) fill its gaps
             out = {f: odo.track.get(f) for f in frames}
@@ -303,6 +310,9 @@ class Hybrid(PoseMethod):
         else:
             out = {f: placed.get(f) for f in frames}
             n_sfm = len(placed)
+            if c.gap_interp_max > 0 and 0 in sims:  # the backbone's short gaps: its own motion across them
+                backbone = [f for f in frames if f in models[0] and f in placed]
+                n_interp = self._interpolate_short_gaps(out, frames, backbone, c.gap_interp_max)
             n_gap = self._fill_gaps(out, hand, frames)
         smoothed, n_out = smooth_poses(out, frames, sigma=c.sigma_frames, window=5, outlier_deg=30.0,
                                        outlier_m=0.1)
@@ -313,12 +323,15 @@ class Hybrid(PoseMethod):
                                              np.stack([seq.intrinsics(f).K for f in frames]), masks,
                                              SilhouetteConfig(**c.silhouette))
             smoothed = {f: P[i] for i, f in enumerate(frames)}
-        logger.info("%s [hybrid]: %s, %d SfM model(s) placed (%d frames from SfM), %d frames from the hand, "
-                    "%d outliers", seq.seq_id, "RGB-D odometry backbone" if odo is not None else "SfM backbone",
-                    len(used), n_sfm, n_gap, n_out)
+        logger.info("%s [hybrid]: %s, %d SfM model(s) placed (%d frames from SfM), %d frames interpolated across "
+                    "the largest model's short gaps, %d frames from the hand, %d outliers", seq.seq_id,
+                    "RGB-D odometry backbone" if odo is not None else "SfM backbone", len(used), n_sfm, n_interp,
+                    n_gap, n_out)
         info = {"backbone": "rgbd-odometry" if odo is not None else "sfm", "models_used": used,
                 "models_dropped": dropped,
-                "sfm_frames": n_sfm, "hand_frames": n_gap, "sfm_model_sizes": sfm_info.get("model_sizes", []),
+                "sfm_frames": n_sfm, "hand_frames": n_gap,
+                # frames in the largest model's gaps of at most gap_interp_max frames, interpolated across them
+                "interpolated_frames": n_interp, "sfm_model_sizes": sfm_info.get("model_sizes", []),
                 "sfm_failure": sfm_info.get("failure"), "sfm_features": features_label(sfm_info) if "features" in sfm_info else None,
                 "outliers_rejected": n_out, "rgb_cues_run": rgb_cues, "silhouette_check": check,
                 "silhouette_refine": refined,
@@ -427,6 +440,22 @@ class Hybrid(PoseMethod):
             return hand
         al = align_trajectory({f: T for f, T in hand.items() if T is not None and f in ref}, ref, with_scale=False)
         return apply_alignment_to_poses(hand, al.matrix)
+
+    @staticmethod
+    def _interpolate_short_gaps(out: dict, frames: list[str], have: list[str], max_gap: int) -> int:
+        """Each frame of ``out`` in a gap of at most ``max_gap`` frames between two frames of ``have`` (the
+        backbone model's) takes the pose interpolated between the gap's two ends (rotation along the
+        geodesic, translation linearly), whatever it had; returns how many."""
+        index = {f: i for i, f in enumerate(frames)}
+        ends = sorted(index[f] for f in have)
+        n = 0
+        for a, b in zip(ends[:-1], ends[1:]):
+            if 1 <= b - a - 1 <= max_gap:
+                Pa, Pb = out[frames[a]], out[frames[b]]
+                for i in range(a + 1, b):
+                    out[frames[i]] = _interp_correction(Pa, Pb, (i - a) / (b - a))
+                    n += 1
+        return n
 
     @staticmethod
     def _fill_gaps(out: dict, hand: dict, frames: list[str]) -> int:
