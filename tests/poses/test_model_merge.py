@@ -5,7 +5,8 @@ import pytest
 
 from showme.geometry.rotations import geodesic_distance, rotation_about_axis, rotvec_to_matrix
 from showme.geometry.transforms import camera_center, invert, make_sim3, make_transform
-from showme.poses.model_merge import MergeConfig, apply_similarity, merge_into_largest, model_poses
+from showme.geometry.trajectory import apply_alignment_to_poses
+from showme.poses.model_merge import MergeConfig, merge_into_largest, model_poses
 
 pycolmap = pytest.importorskip("pycolmap")
 
@@ -65,7 +66,7 @@ def test_a_similarity_carries_poses_into_the_target_frame():
     # coordinates 1/s of the truth's: cam_from_src = [R_T R | (R_T t + t_T) / s]
     R, t = S[:3, :3] / 2.5, S[:3, 3]
     src = {f: make_transform(T[:3, :3] @ R, (T[:3, :3] @ t + T[:3, 3]) / 2.5) for f, T in poses.items()}
-    back = apply_similarity(S, src)
+    back = apply_alignment_to_poses(src, S)  # how the merge carries a placed model's poses
     rot, centre = _errors(back, poses)
     assert rot < 1e-9 and centre < 1e-9
 

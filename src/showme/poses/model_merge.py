@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from showme.geometry.rotations import geodesic_distance
+from showme.geometry.trajectory import apply_alignment_to_poses
 from showme.geometry.transforms import make_transform
 
 
@@ -58,18 +59,6 @@ def model_poses(rec) -> dict[str, np.ndarray]:
         if image.has_pose:
             M = np.asarray(image.cam_from_world().matrix())
             out[Path(image.name).stem] = make_transform(M[:3, :3], M[:3, 3])
-    return out
-
-
-def apply_similarity(S: np.ndarray, poses: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-    """``cam_from_src`` poses as ``cam_from_tgt`` (rigid, in the target's units) for ``S`` = tgt_from_src:
-    rotation ``R_c R^T``, translation ``s t_c - R_c R^T t``."""
-    s = float(np.cbrt(np.linalg.det(S[:3, :3])))
-    R, t = S[:3, :3] / s, S[:3, 3]
-    out = {}
-    for f, T in poses.items():
-        Rc = T[:3, :3] @ R.T
-        out[f] = make_transform(Rc, s * T[:3, 3] - Rc @ t)
     return out
 
 
@@ -130,7 +119,7 @@ def place(src, members: list[tuple[object, np.ndarray]], base_poses: dict[str, n
         return None, {**info, "reason": f"{inliers} of {len(A)} shared points agree"}
     S = np.eye(4)
     S[:3] = np.asarray(found["tgt_from_src"].matrix())
-    gap = _median_rotation_gap(apply_similarity(S, src_poses), base_poses, shared)
+    gap = _median_rotation_gap(apply_alignment_to_poses(src_poses, S), base_poses, shared)
     info["shared_rot_gap_deg"] = round(gap, 3)
     if gap > cfg.max_rot_deg:
         return None, {**info, "reason": f"the shared frames' rotations disagree by {gap:.1f}° after it"}
@@ -161,7 +150,7 @@ def merge_into_largest(recs: list, cfg: MergeConfig) -> tuple[dict[str, np.ndarr
             tried[i] = {"model": i, "merged": S is not None, **info}
             if S is None:
                 continue
-            placed = apply_similarity(S, model_poses(recs[i]))
+            placed = apply_alignment_to_poses(model_poses(recs[i]), S)
             tried[i]["added"] = sum(f not in merged for f in placed)
             for f, T in placed.items():
                 merged.setdefault(f, T)

@@ -753,8 +753,7 @@ class StructureFromMotion(PoseMethod):
         hand = self._hand_rotations(seq, names, work_dir)
         if hand is None:
             return None
-        model = {Path(im.name).stem: np.asarray(im.cam_from_world().matrix())[:3, :3]
-                 for im in rec.images.values() if im.has_pose}
+        model = {f: T[:3, :3] for f, T in model_poses(rec).items()}
         both = [(model[n[:-4]], h) for n, h in zip(names, hand) if h is not None and n[:-4] in model]
         if len(both) < 4:
             return None
