@@ -197,6 +197,10 @@ def test_an_interrupt_that_a_library_turns_into_another_error_still_ends_as_an_i
 
     from showme.cli import INTERRUPTED, _friendly
 
+    # the handler the process started with (Python's default, or SIG_IGN under a shell that started it in
+    # the background)
+    before = signal.getsignal(signal.SIGINT)
+
     def command():
         try:
             os.kill(os.getpid(), signal.SIGINT)
@@ -214,7 +218,7 @@ def test_an_interrupt_that_a_library_turns_into_another_error_still_ends_as_an_i
 
     with pytest.raises(TypeError):  # without an interrupt an error is not taken for one
         _friendly(failing)()
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # the handler put back
+    assert signal.getsignal(signal.SIGINT) is before  # the handler put back
 
 
 def test_an_interrupt_outside_the_command_itself_ends_with_the_line_and_130_not_a_traceback(monkeypatch, capsys):

@@ -78,7 +78,7 @@ def test_a_later_model_sharing_frames_is_placed_into_the_largest():
     # the second model: other units, turned and moved, a fifth of its points badly triangulated
     S = make_sim3(3.7, rotvec_to_matrix(np.array([0.5, 1.1, -0.4])), np.array([2.0, -1.0, 0.5]))
     b = _model(X, poses, fs[20:], S, wrong_points=60)
-    merged, used, tried = merge_into_largest([a, b], MergeConfig())
+    merged, used, tried, _ = merge_into_largest([a, b], MergeConfig())
     assert used == [0, 1]
     assert sorted(merged) == fs
     assert tried[0]["merged"] and tried[0]["shared_frames"] == 4 and tried[0]["added"] == 16
@@ -97,16 +97,16 @@ def test_a_model_whose_shared_frames_disagree_is_left_out():
             for f, T in poses.items()}
     b = _model(X, bent, fs[20:], np.eye(4))
     c = _model(X, poses, fs[30:], np.eye(4))  # shares no frame with a
-    merged, used, tried = merge_into_largest([a, b, c], MergeConfig())
+    merged, used, tried, _ = merge_into_largest([a, b, c], MergeConfig())
     assert used == [0] and sorted(merged) == fs[:24]
     reasons = {t["model"]: t.get("reason", "") for t in tried}
     assert "rotations disagree by 20.0°" in reasons[1]
     assert reasons[2] == "0 frame(s) shared"
     # one shared frame is not enough to place a model
     d = _model(X, poses, fs[23:], np.eye(4))
-    _, used, tried = merge_into_largest([a, d], MergeConfig())
+    _, used, tried, _ = merge_into_largest([a, d], MergeConfig())
     assert used == [0] and tried[0]["reason"] == "1 frame(s) shared"
-    _, used, _ = merge_into_largest([a, d], MergeConfig(min_shared_frames=1))
+    _, used, _, _ = merge_into_largest([a, d], MergeConfig(min_shared_frames=1))
     assert used == [0, 1]
 
 
@@ -116,7 +116,7 @@ def test_models_are_chained_through_one_merged_before():
     a = _model(X, poses, fs[:24], np.eye(4))
     b = _model(X, poses, fs[20:44], make_sim3(0.5, rotvec_to_matrix(np.array([0.0, 0.7, 0.0])), np.ones(3)))
     c = _model(X, poses, fs[40:], make_sim3(2.0, rotvec_to_matrix(np.array([0.4, 0.0, 0.2])), -np.ones(3)))
-    merged, used, _ = merge_into_largest([a, c, b], MergeConfig())  # c shares frames only with b
+    merged, used, _, _ = merge_into_largest([a, c, b], MergeConfig())  # c shares frames only with b
     assert sorted(used) == [0, 1, 2] and sorted(merged) == fs
     rot, centre = _errors(merged, poses)
     assert rot < 1e-6 and centre < 1e-8

@@ -101,6 +101,9 @@ def poses_file_summary(path: str | Path) -> dict:
     if merged:  # sfm's later models placed into its largest one by their shared frames
         out["merged_models"] = (f"{len(merged)} later model(s) placed into the largest "
                                 f"(+{sum(m.get('added', 0) for m in merged)} frames)")
+    registered = pf.info.get("left_out_registered") if "features" in pf.info else None
+    if registered and registered.get("tried"):  # sfm's left-out frames registered against its points
+        out["left_out_registered"] = f"{registered['registered']} of {registered['tried']}"
     refined = pf.info.get("silhouette_refine") if "features" in pf.info else None
     if refined:  # sfm's refinement of its largest model against the masks
         if refined.get("kept"):
@@ -137,6 +140,8 @@ def format_poses_file_summary(s: dict) -> str:
         line += f", pairing {s['pairing']}"
     if s.get("merged_models"):
         line += f", models merged: {s['merged_models']}"
+    if s.get("left_out_registered"):
+        line += f", left-out frames registered: {s['left_out_registered']}"
     if s.get("silhouette_refine"):
         line += f", silhouette refinement: {s['silhouette_refine']}"
     if s.get("silhouette_check"):

@@ -126,17 +126,19 @@ def place(src, members: list[tuple[object, np.ndarray]], base_poses: dict[str, n
     return S, info
 
 
-def merge_into_largest(recs: list, cfg: MergeConfig) -> tuple[dict[str, np.ndarray], list[int], list[dict]]:
+def merge_into_largest(recs: list, cfg: MergeConfig
+                       ) -> tuple[dict[str, np.ndarray], list[int], list[dict], list[tuple[object, np.ndarray]]]:
     """The models ``recs`` (COLMAP reconstructions, largest first) that can be placed into the first one,
     merged with it, each placed against every model merged before it (a model may share frames only with
     one merged in an earlier round).
 
     Returns the merged poses (frame id -> ``cam_from_obj`` in the first model's units; a frame both
-    register keeps the pose of the model merged first), the indices of ``recs`` merged (0 first) and one
-    entry per model tried (``model`` index, ``merged``, and :func:`place`'s figures or reason).
+    register keeps the pose of the model merged first), the indices of ``recs`` merged (0 first), one
+    entry per model tried (``model`` index, ``merged``, and :func:`place`'s figures or reason) and the
+    merged models as (reconstruction, ``base_from_member`` similarity), in the order of the indices.
     """
     if not recs:
-        return {}, [], []
+        return {}, [], [], []
     merged = model_poses(recs[0])
     members: list[tuple[object, np.ndarray]] = [(recs[0], np.eye(4))]
     used, tried = [0], {}
@@ -157,4 +159,4 @@ def merge_into_largest(recs: list, cfg: MergeConfig) -> tuple[dict[str, np.ndarr
             members.append((recs[i], S))
             used.append(i)
             grown = True
-    return merged, used, [tried[i] for i in sorted(tried)]
+    return merged, used, [tried[i] for i in sorted(tried)], members

@@ -44,6 +44,10 @@
 - ``merge_models``: a later model that shares frames with the largest is placed into it by the 3-D points
   both triangulated from the shared frames' keypoints (:mod:`showme.poses.model_merge`; COLMAP starts a
   new model where it cannot extend the current one, and the new one may register some of its frames);
+- ``register_left_out``: each frame the merged model still lacks registered against its 3-D points by
+  its verified matches to the frames it has, kept when enough pairs agree and its rotation does not jump
+  from its neighbours' in time (:mod:`showme.poses.frame_register`; a frame whose matched points went
+  into another of COLMAP's models stays out of both);
 - ``silhouette_refine`` (``auto``: with hand-object masks, when the largest model, merged, registers at
   least ``silhouette_min_share`` of the frames): the largest model's poses corrected so that every frame's mask
   rays meet the visual hull of the other frames (:func:`showme.poses.silhouette.refine_by_coherence`).
@@ -389,6 +393,12 @@ class SfmSettings(MaskSettings):
         "(showme.poses.model_merge; COLMAP starts a new model where it cannot extend the current one, and the "
         "new one may register some of the same frames)")
     merge: dict = setting({}, "settings of the model merge over MergeConfig's (showme.poses.model_merge)")
+    register_left_out: bool = setting(
+        True, "the frames the merged model lacks registered against its 3-D points by their verified matches, "
+        "a rotation that jumps from its neighbours' in time refused (showme.poses.frame_register; a frame whose "
+        "matched points went into another of COLMAP's models stays out of both)")
+    register: dict = setting({}, "settings of that registration over RegisterConfig's "
+                                 "(showme.poses.frame_register)")
     fold_max_rot_deg: float = setting(
         40.0, "all_pairs_fallback: the largest model from every pair is kept only when its rotations agree with "
         "the hand's within this (median, degrees; with loop_prior hand): a symmetric object's sides matched "
@@ -407,6 +417,9 @@ class SfmSettings(MaskSettings):
         from showme.poses.model_merge import MergeConfig
 
         self.check_config("merge", MergeConfig)
+        from showme.poses.frame_register import RegisterConfig
+
+        self.check_config("register", RegisterConfig)
         if not 0.0 <= self.verify_min_inlier_ratio <= 1.0:
             self.fail("verify_min_inlier_ratio", "within 0-1", "e.g. --set verify_min_inlier_ratio=0.5")
         if self.max_matches_per_pair < 0:
@@ -554,6 +567,11 @@ class StructureFromMotion(PoseMethod):
             t0 = time.perf_counter()
             merged = self._merged(seq, recs)
             timings["merge_s"] = time.perf_counter() - t0
+        registered = None
+        if c.register_left_out and recs:
+            t0 = time.perf_counter()
+            merged, registered = self._left_out_registered(seq, db, recs, merged)
+            timings["register_s"] = time.perf_counter() - t0
         models, centres, depth_scales, cameras, focal_stds, tracks = [], [], [], [], [], []
         for i, rec in enumerate(recs):
             if merged is not None and i in merged["models"][1:]:
@@ -584,6 +602,8 @@ class StructureFromMotion(PoseMethod):
                 "all_pairs": all_pairs is not None,  # the model came from matching every pair (all_pairs_fallback)
                 # the later models placed into the largest (merge_models): sizes, shared frames, point pairs
                 "merged_models": None if merged is None else merged["tried"],
+                # the frames the merged model lacked, registered against its points (register_left_out)
+                "left_out_registered": registered,
                 "contrast_factor": round(seq_factor, 3),  # the thresholds' scale (1: ordinary contrast)
                 # the largest model's silhouette refinement (misfit before / after, corrections), or None
                 "silhouette_refine": refined,
@@ -602,17 +622,35 @@ class StructureFromMotion(PoseMethod):
     def _merged(self, seq: Sequence, recs: list) -> dict | None:
         """The models of ``recs`` (largest first) that :func:`showme.poses.model_merge.merge_into_largest` places
         into the first: ``poses`` (frame id -> ``cam_from_obj``, the first model's units), ``models`` (the indices
-        merged, 0 first) and ``tried`` (one entry per model that shares a frame with it); ``None`` when none is
-        placed."""
+        merged, 0 first), ``tried`` (one entry per model that shares a frame with it) and ``members`` (the
+        merged models as (reconstruction, ``base_from_member``)); ``None`` when none is placed."""
         from showme.poses.model_merge import MergeConfig, merge_into_largest
 
-        poses, used, tried = merge_into_largest(recs, MergeConfig(**self.conf.merge))
+        poses, used, tried, members = merge_into_largest(recs, MergeConfig(**self.conf.merge))
         tried = [t for t in tried if t["shared_frames"] > 0]
         if len(used) < 2:
             return None
         logger.info("%s [sfm]: %d model(s) placed into the largest, which now registers %d frames", seq.seq_id,
                     len(used) - 1, len(poses))
-        return {"poses": poses, "models": used, "tried": tried}
+        return {"poses": poses, "models": used, "tried": tried, "members": members}
+
+    def _left_out_registered(self, seq: Sequence, db: Path, recs: list, merged: dict | None
+                             ) -> tuple[dict | None, dict]:
+        """``merged`` (:meth:`_merged`'s, or ``None`` for the largest of ``recs`` alone) with the frames it lacks
+        registered against its points (:func:`showme.poses.frame_register.register_left_out_frames`, the
+        verified matches of the database ``db``), and what that registration did."""
+        from showme.poses.frame_register import RegisterConfig, register_left_out_frames
+
+        if merged is None:
+            merged = {"poses": model_poses(recs[0]), "models": [0], "tried": None, "members": [(recs[0], np.eye(4))]}
+        added, info = register_left_out_frames(db, merged["members"], merged["poses"], list(seq.frame_ids),
+                                               RegisterConfig(**self.conf.register))
+        info.pop("settings", None)
+        if not added:
+            return (merged if merged["tried"] is not None else None), info
+        logger.info("%s [sfm]: %d left-out frame(s) registered against the largest model's points", seq.seq_id,
+                    len(added))
+        return {**merged, "poses": {**merged["poses"], **added}}, info
 
     def _refines_by_silhouettes(self, mask_source: str, registered: int, num_frames: int) -> bool:
         """Whether the largest model (``registered`` of ``num_frames`` frames) is refined for silhouette
