@@ -230,28 +230,28 @@ class _HandBase(PoseMethod):
     metric_scale = True
     Settings = DetectionSettings
 
-    def detections(self, seq: Sequence, work_dir) -> dict:
-        """The detections, their 3-D keypoints scaled to ``hand_length_m`` (what was done in
-        ``self.hand_scale``)."""
-        dets, self.hand_scale = scaled_to_hand_length(detect_sequence(seq, self.conf, work_dir), seq.frame_ids,
-                                                      self.conf.hand_length_m)
-        return dets
+    def detections(self, seq: Sequence, work_dir) -> tuple[dict, dict]:
+        """The detections, their 3-D keypoints scaled to ``hand_length_m``, and what the scaling did
+        (:func:`scaled_to_hand_length`)."""
+        return scaled_to_hand_length(detect_sequence(seq, self.conf, work_dir), seq.frame_ids,
+                                     self.conf.hand_length_m)
 
     def joints_file(self, seq: Sequence, work_dir) -> JointsFile:
         """The detector's keypoints in the camera frame (for ``showme evaluate hand``)."""
-        dets = self.detections(seq, work_dir)
+        dets, _ = self.detections(seq, work_dir)
         cam = camera_keypoints(dets, seq.frame_ids, lambda f: seq.intrinsics(f).K)
         return JointsFile(seq.seq_id, "mediapipe", cam,
                           {f: (None if d is None else d["px"]) for f, d in dets.items()},
                           settings=self.conf.detection())
 
-    def _finish(self, seq: Sequence, poses: dict, dets: dict, extra: dict | None = None) -> PosesFile:
+    def _finish(self, seq: Sequence, poses: dict, dets: dict, hand_scale: dict, extra: dict | None = None
+                ) -> PosesFile:
         n_det = sum(d is not None for d in dets.values())
         logger.info("%s [%s]: hand found in %d/%d frames, %d poses", seq.seq_id, self.name, n_det, len(dets),
                     sum(T is not None for T in poses.values()))
         return PosesFile(seq.seq_id, self.name, {f: poses.get(f) for f in seq.frame_ids}, True,
                          settings={"method": self.name, **self.conf.to_dict()},
-                         info={"frames_with_hand": n_det, "hand_scale": getattr(self, "hand_scale", None),
+                         info={"frames_with_hand": n_det, "hand_scale": hand_scale,
                                **(extra or {})})
 
 
@@ -261,9 +261,9 @@ class Hand(_HandBase):
     summary = "hand keypoints per frame: PnP, then Procrustes onto a reference frame"
 
     def estimate(self, seq: Sequence, work_dir=None) -> PosesFile:
-        dets = self.detections(seq, work_dir)
+        dets, scale = self.detections(seq, work_dir)
         cam = camera_keypoints(dets, seq.frame_ids, lambda f: seq.intrinsics(f).K)
-        return self._finish(seq, procrustes_track(cam, seq.frame_ids), dets)
+        return self._finish(seq, procrustes_track(cam, seq.frame_ids), dets, scale)
 
 
 @register
@@ -273,9 +273,10 @@ class HandMedian(_HandBase):
     Settings = MedianSettings
 
     def estimate(self, seq: Sequence, work_dir=None) -> PosesFile:
-        dets = median_filter_keypoints(self.detections(seq, work_dir), seq.frame_ids, self.conf.window)
+        dets, scale = self.detections(seq, work_dir)
+        dets = median_filter_keypoints(dets, seq.frame_ids, self.conf.window)
         cam = camera_keypoints(dets, seq.frame_ids, lambda f: seq.intrinsics(f).K)
-        return self._finish(seq, procrustes_track(cam, seq.frame_ids), dets)
+        return self._finish(seq, procrustes_track(cam, seq.frame_ids), dets, scale)
 
 
 @register
@@ -284,10 +285,10 @@ class HandFixed(_HandBase):
     summary = "one hand shape for the whole sequence, PnP per frame"
 
     def estimate(self, seq: Sequence, work_dir=None) -> PosesFile:
-        dets = self.detections(seq, work_dir)
+        dets, scale = self.detections(seq, work_dir)
         shape = fixed_shape(dets, seq.frame_ids)
         poses = {} if shape is None else fixed_shape_track(dets, seq.frame_ids, lambda f: seq.intrinsics(f).K, shape)
-        return self._finish(seq, poses, dets, {"hand_shape": None if shape is None else shape.tolist()})
+        return self._finish(seq, poses, dets, scale, {"hand_shape": None if shape is None else shape.tolist()})
 
 
 @register
@@ -297,13 +298,13 @@ class HandSmooth(_HandBase):
     Settings = SmoothSettings
 
     def estimate(self, seq: Sequence, work_dir=None) -> PosesFile:
-        dets = self.detections(seq, work_dir)
+        dets, scale = self.detections(seq, work_dir)
         shape = fixed_shape(dets, seq.frame_ids)
         if shape is None:
-            return self._finish(seq, {}, dets)
+            return self._finish(seq, {}, dets, scale)
         raw = fixed_shape_track(dets, seq.frame_ids, lambda f: seq.intrinsics(f).K, shape)
         smoothed, n_out = smooth_poses(raw, seq.frame_ids, sigma=self.conf.sigma_frames,
                                        window=self.conf.window, outlier_deg=self.conf.outlier_deg,
                                        outlier_m=self.conf.outlier_m)
-        return self._finish(seq, smoothed, dets, {"outliers_rejected": n_out,
-                                                  "hand_shape": shape.tolist()})
+        return self._finish(seq, smoothed, dets, scale, {"outliers_rejected": n_out,
+                                                         "hand_shape": shape.tolist()})
