@@ -24,3 +24,14 @@ def test_project_to_rotation(rng):
     P = project_to_rotation(R + 1e-3 * rng.normal(size=(3, 3)))
     assert np.allclose(P.T @ P, np.eye(3), atol=1e-10) and np.linalg.det(P) > 0
     assert np.rad2deg(geodesic_distance(P, R)) < 0.5
+
+
+def test_consecutive_turns_give_each_turn_and_the_frames_between():
+    from showme.geometry.rotations import consecutive_turns, rotation_about_axis
+
+    z = np.array([0.0, 0.0, 1.0])
+    R = np.stack([rotation_about_axis(z, np.radians(a)) for a in (0.0, 3.0, 9.0, 10.0)])
+    steps, gaps = consecutive_turns(R, [0, 1, 3, 3])
+    assert np.allclose(steps, [3.0, 6.0, 1.0], atol=1e-6) and gaps.tolist() == [1, 2, 1]  # a repeated index: 1
+    steps, gaps = consecutive_turns(R[:1], [0])
+    assert steps.shape == (0,) and gaps.shape == (0,)

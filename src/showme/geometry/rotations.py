@@ -58,6 +58,14 @@ def geodesic_distance(R1: np.ndarray, R2: np.ndarray) -> np.ndarray:
     return roma.rotmat_geodesic_distance(_t(R1), _t(R2)).numpy()
 
 
+def consecutive_turns(R: np.ndarray, index) -> tuple[np.ndarray, np.ndarray]:
+    """The turn (degrees, ``N-1``) between consecutive rotations of ``R`` (``Nx3x3``, in time order) and the
+    frames between them (``N-1``, at least 1), ``index`` giving each rotation's frame index."""
+    if len(R) < 2:
+        return np.zeros(0), np.ones(0)
+    return np.degrees(geodesic_distance(R[:-1], R[1:])), np.maximum(np.diff(np.asarray(index)), 1)
+
+
 def rotation_about_axis(axis: np.ndarray, angle: float) -> np.ndarray:
     """The 3x3 rotation of ``angle`` radians about ``axis`` (any non-zero length)."""
     axis = np.asarray(axis, dtype=np.float64)

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from showme.geometry.rotations import geodesic_distance
+from showme.geometry.rotations import consecutive_turns, geodesic_distance
 from showme.geometry.transforms import make_transform
 
 
@@ -109,9 +109,7 @@ def model_turn_rate(poses: dict[str, np.ndarray], index: dict[str, int]) -> floa
     fs = sorted(poses, key=index.__getitem__)
     if len(fs) < 2:
         return 0.0
-    R = np.stack([np.asarray(poses[f])[:3, :3] for f in fs])
-    steps = np.degrees(geodesic_distance(R[:-1], R[1:]))
-    gaps = np.maximum(np.diff([index[f] for f in fs]), 1)
+    steps, gaps = consecutive_turns(np.stack([np.asarray(poses[f])[:3, :3] for f in fs]), [index[f] for f in fs])
     return float(np.median(steps / gaps))
 
 
@@ -134,9 +132,7 @@ def register_left_out_frames(db_path: str | Path, members: list[tuple[object, np
         images = {Path(im.name).stem: im for im in db.read_all_images()}
         id_to_frame = {im.image_id: f for f, im in images.items()}
         linked = _verified_pairs(db)
-        cameras = {}
-        for rec, _ in members[:1]:
-            cameras.update({cid: cam for cid, cam in rec.cameras.items()})
+        cameras = dict(members[0][0].cameras.items()) if members else {}  # the model's own (refined focal lengths)
         missing = [f for f in frame_ids if f not in poses and f in images]
         keypoints = {f: np.asarray(db.read_keypoints(images[f].image_id))[:, :2] for f in missing}
         est = pycolmap.AbsolutePoseEstimationOptions()
@@ -147,9 +143,16 @@ def register_left_out_frames(db_path: str | Path, members: list[tuple[object, np
         refine.refine_extra_params = False
         added: dict[str, np.ndarray] = {}
         reasons: dict[str, str] = {}  # the last refusal of each frame not registered
+        inlier_matches: dict[tuple[int, int], np.ndarray] = {}  # a pair's, read once for every round
+
+        def matches(a: int, b: int) -> np.ndarray:
+            if (a, b) not in inlier_matches:
+                inlier_matches[a, b] = np.asarray(db.read_two_view_geometry(a, b).inlier_matches)
+            return inlier_matches[a, b]
         rounds = 0
         for rounds in range(1, cfg.rounds + 1):
             found = {}
+            registered = {**poses, **added}  # a round's frames join after it
             for f in missing:
                 if f in added:
                     continue
@@ -159,7 +162,7 @@ def register_left_out_frames(db_path: str | Path, members: list[tuple[object, np
                     g = id_to_frame.get(other_id)
                     if g not in points:
                         continue
-                    m = np.asarray(db.read_two_view_geometry(image.image_id, other_id).inlier_matches)
+                    m = matches(image.image_id, other_id)
                     if not len(m):
                         continue
                     Xg = points[g][m[:, 1]]
@@ -183,7 +186,7 @@ def register_left_out_frames(db_path: str | Path, members: list[tuple[object, np
                 M = np.asarray(res["cam_from_world"].matrix())
                 T = make_transform(M[:3, :3], M[:3, 3])
                 if any(np.degrees(geodesic_distance(R[None], T[None, :3, :3]))[0] > limit
-                       for R, limit in _neighbour_limit(f, index, {**poses, **added}, rate, cfg.max_jump_deg)):
+                       for R, limit in _neighbour_limit(f, index, registered, rate, cfg.max_jump_deg)):
                     reasons[f] = "rotation jumps"
                     continue
                 Xf = np.full_like(X, np.nan)

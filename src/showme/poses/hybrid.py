@@ -69,7 +69,8 @@ import numpy as np
 from showme.data.poses_file import PosesFile
 from showme.data.sequence import Sequence
 from showme.data.summary import features_label
-from showme.geometry.rotations import geodesic_distance, matrix_to_rotvec, robust_rotation_offset, rotvec_to_matrix
+from showme.geometry.rotations import (consecutive_turns, geodesic_distance, matrix_to_rotvec, robust_rotation_offset,
+                                       rotvec_to_matrix)
 from showme.geometry.trajectory import apply_alignment_to_poses
 from showme.geometry.transforms import camera_center, make_sim3, make_transform
 from showme.reuse import cache_path, cached
@@ -574,9 +575,7 @@ class Hybrid(PoseMethod):
         frame times the frames between them."""
         if not fs:
             return []
-        R = np.stack([np.asarray(placed[f])[:3, :3] for f in fs])
-        steps = np.degrees(geodesic_distance(R[:-1], R[1:])) if len(fs) > 1 else np.zeros(0)
-        gaps = np.maximum(np.diff(np.asarray(index)), 1)
+        steps, gaps = consecutive_turns(np.stack([np.asarray(placed[f])[:3, :3] for f in fs]), index)
         rate = float(np.median(steps / gaps)) if len(steps) else 0.0
         pieces = [[0]]
         for i in range(1, len(fs)):
