@@ -2,11 +2,14 @@
 background and with the median repaired where the hand-object stays (showme.masks.static_background), each
 without and with the GrabCut refinement, against the GT label masks (hand + object) of synthetic
 sequences; prints the mean IoU per sequence and the seconds to fit each background.
+With ``--sleeve``: the repaired background with GrabCut, its sleeve removed by the RGB distance alone and
+with the sleeve's chromaticity in its shades (``showme.masks.background.sleeve_like``): the mean and
+lowest IoU and the share of the hand-object's area that is sleeve (label 3) in the mask or missed.
 With ``--depth-sleeve 4,3``: the depth segmentation's masks instead (the real release's route), at each
 sleeve threshold (deviations of the sleeve colour model), their mean and lowest IoU, and the frames
 whose mask differs from the first threshold's.
 
-Run: .venv/bin/python benchmarks/bench_masks.py [DATA] [--sequences all|ID,ID] [--every 30] [--depth-sleeve 4,3]
+Run: .venv/bin/python benchmarks/bench_masks.py [DATA] [--sequences all|ID,ID] [--every 30] [--depth-sleeve 4,3] [--sleeve]
 (default DATA: bench_data/synth_bench, made by `showme synth bench_data/synth_bench --preset bench`)
 """
 
@@ -55,6 +58,41 @@ def depth_table(seqs, thresholds: list[float], every: int) -> None:
             flush=True)
 
 
+def sleeve_table(seqs, every: int) -> None:
+    """The background model's masks with the sleeve removed by its RGB distance alone and with its
+    chromaticity (one model per sequence), against the GT hand-object masks."""
+    from showme.data.layout import LABEL_ARM, LABEL_HAND, LABEL_OBJECT
+    from showme.masks.background import fit_background
+
+    rules = [("RGB distance", 0.0), ("+ chromaticity", None)]
+    print(f"background masks against the GT hand-object masks, every {every}th frame, sleeve removed by each rule:\n"
+          "mean IoU / lowest IoU / sleeve in the mask / hand-object missed (shares of the hand-object's area)\n")
+    print(f"{'sequence':15s} {'object':22s} {'sleeve RGB':>14s} " + " ".join(f"{r:>30s}" for r, _ in rules))
+    totals = []
+    for seq in seqs:
+        model = fit_background(seq)
+        default_tol = model.sleeve_chroma_tol
+        scores = [[] for _ in rules]
+        for fid in seq.frame_ids[::every]:
+            labels, rgb = seq.mask(fid), seq.rgb(fid)
+            gt = np.isin(labels, (LABEL_HAND, LABEL_OBJECT))
+            area = max(1, int(gt.sum()))
+            for k, (_, tol) in enumerate(rules):
+                model.sleeve_chroma_tol = default_tol if tol is None else tol
+                m = model.mask(rgb)
+                scores[k].append((iou(m, gt), (m & (labels == LABEL_ARM)).sum() / area, (gt & ~m).sum() / area))
+        sleeve = "-" if model.sleeve_rgb is None else ",".join(str(int(round(v))) for v in model.sleeve_rgb)
+        rows = [np.array(sc) for sc in scores]
+        totals.append([r.mean(axis=0) for r in rows])
+        print(f"{seq.seq_id:15s} {str(seq.meta.get('object')):22s} {sleeve:>14s} " + " ".join(
+            f"{r[:, 0].mean():7.3f} / {r[:, 0].min():5.3f} / {r[:, 1].mean():5.3f} / {r[:, 2].mean():5.3f}"
+            for r in rows), flush=True)
+    if totals:
+        mean = np.mean(totals, axis=0)
+        print(f"{'mean of ' + str(len(totals)):53s} " + " ".join(
+            f"{m[0]:7.3f} / {'':5s} / {m[1]:5.3f} / {m[2]:5.3f}" for m in mean))
+
+
 def main() -> None:
     from showme.data import open_dataset
     from showme.data.layout import LABEL_HAND, LABEL_OBJECT
@@ -65,8 +103,12 @@ def main() -> None:
     ap.add_argument("--sequences", default="all")
     ap.add_argument("--every", type=int, default=30, help="score every N-th frame")
     ap.add_argument("--depth-sleeve", default=None, help="sleeve thresholds (e.g. 4,3): the depth masks instead")
+    ap.add_argument("--sleeve", action="store_true", help="the sleeve removed by its RGB distance and by its colour")
     args = ap.parse_args()
     keep = set(args.sequences.split(",")) if args.sequences != "all" else None
+    if args.sleeve:
+        sleeve_table([s for s in open_dataset(args.data) if keep is None or s.seq_id in keep], args.every)
+        return
     if args.depth_sleeve:
         seqs = [s for s in open_dataset(args.data) if keep is None or s.seq_id in keep]
         depth_table(seqs, [float(t) for t in args.depth_sleeve.split(",")], args.every)

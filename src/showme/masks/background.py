@@ -4,7 +4,8 @@ sleeve colour, and per frame the difference mask refined by GrabCut.
 
 A pixel is foreground when its colour is far from the background, minus the sleeve (pixels near the
 sleeve colour, given or estimated as the dominant colour of the foreground where it meets the image
-border), cleaned by a morphological opening, keeping the largest connected component; then refined
+border, and, for a coloured sleeve, pixels of its chromaticity in its shades: :func:`sleeve_like`),
+cleaned by a morphological opening, keeping the largest connected component; then refined
 per frame by GrabCut around it (the difference mask as probable foreground, its eroded core as sure
 foreground, a band around it as probable background, the rest as sure background).
 """
@@ -32,12 +33,15 @@ class BackgroundModel:
     refine: bool = True
     info: dict = field(default_factory=dict)
     unknown: np.ndarray | None = None  # HxW bool: background never seen there; always foreground
+    sleeve_chroma_tol: float = 0.05
+    sleeve_shades: tuple[float, float] = (0.3, 1.6)
 
     def mask(self, rgb: np.ndarray) -> np.ndarray:
         img = rgb.astype(np.float32)
         not_sleeve = None
         if self.sleeve_rgb is not None:
-            not_sleeve = np.linalg.norm(img - self.sleeve_rgb, axis=2) > self.sleeve_threshold
+            not_sleeve = ~sleeve_like(img, self.sleeve_rgb, self.sleeve_threshold, self.sleeve_chroma_tol,
+                                      self.sleeve_shades)
         m = self.difference_mask(img, not_sleeve)
         if self.refine:
             m = grabcut_refine(rgb, m)
@@ -57,6 +61,35 @@ class BackgroundModel:
             fg &= not_sleeve
         fg = cv2.morphologyEx(fg.astype(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
         return largest_component(fg > 0)
+
+
+#: a sleeve colour this far (in chromaticity, r + g + b = 1) from grey is coloured: its shades keep its
+#: chromaticity, which a grey, black or white one's do not show reliably
+COLOURED_SLEEVE = 0.12
+
+
+def sleeve_like(img: np.ndarray, sleeve_rgb: np.ndarray, threshold: float, chroma_tol: float = 0.05,
+                shades: tuple[float, float] = (0.3, 1.6)) -> np.ndarray:
+    """``HxW`` bool: the pixels of ``img`` (``HxWx3`` float32 RGB, 0-255) that look like the sleeve.
+
+    A pixel within ``threshold`` (RGB distance) of ``sleeve_rgb``; and, for a coloured sleeve
+    (:data:`COLOURED_SLEEVE`), one whose chromaticity is within ``chroma_tol`` of the sleeve's and whose
+    brightness (R + G + B) is ``shades`` times the sleeve's: a forearm is a cylinder under the light, its
+    side away from the light darker than the colour estimated where it enters the image by more than
+    ``threshold`` (measured on the bench: 3-40% of the hand-object's area was sleeve in the masks with
+    the RGB distance alone, none with the chromaticity: ``benchmarks/bench_masks.py``). ``chroma_tol`` 0:
+    the RGB distance alone.
+    """
+    sleeve = np.asarray(sleeve_rgb, np.float32)
+    near = np.linalg.norm(img - sleeve, axis=2) <= threshold
+    total = float(sleeve.sum())
+    if chroma_tol <= 0 or total <= 0 or np.linalg.norm(sleeve / total - 1.0 / 3.0) < COLOURED_SLEEVE:
+        return near
+    brightness = img.sum(axis=2)
+    chroma = img / np.maximum(brightness, 1.0)[..., None]
+    same_colour = np.linalg.norm(chroma - sleeve / total, axis=2) <= chroma_tol
+    in_shade = (brightness >= shades[0] * total) & (brightness <= shades[1] * total)
+    return near | (same_colour & in_shade)
 
 
 def grabcut_refine(rgb: np.ndarray, mask: np.ndarray, band: int = 25, iterations: int = 3) -> np.ndarray:

@@ -87,6 +87,7 @@ from showme.poses.features.backends import BACKENDS, get_backend
 from showme.masks import MaskSettings, MaskSource
 from showme.masks.moving import moving_mask
 from showme.settings import setting
+from showme.threads import BackgroundCall
 
 #: the feature backend of ``sfm`` unless told otherwise (:data:`showme.poses.features.backends.BACKENDS`,
 #: or ``auto``: :func:`sfm_features`)
@@ -186,9 +187,11 @@ def sfm_features(seq: Sequence, features: str) -> str:
 #: the silhouette refinement's settings over :class:`~showme.poses.silhouette.SilhouetteConfig`'s: two thirds
 #: of the rays, samples and carving frames a step (a third of the time; on the bleach cleanser 92.6% @(5cm & 10°)
 #: against 88.7% with the check's settings), and the refined poses kept only when they bring the misfit under
-#: 0.1 (the bench's own masks: 0.0001-0.028 after it; `bench_run.py`'s video with the background model's masks:
-#: 0.36 -> 0.31, and refined there its rotation error went from 2.48° to 4.07°; docs/benchmarks.md)
-SFM_SILHOUETTE = {"rays_per_view": 64, "samples": 32, "carving_views": 32, "max_end_misfit": 0.1}
+#: 0.04 (the bench's own masks: 0.0001-0.028 after it; `bench_run.py`'s video with the background model's masks:
+#: 0.36 -> 0.31, and refined there its rotation error went from 2.48° to 4.07°; the power drill's background
+#: masks, a fifth of the drill cut away with the sleeve's colour: 0.56 -> 0.062, corrections of 11° median that
+#: took its sfm from 100% to 15.6% @(5cm & 10°); docs/benchmarks.md, 2026-12-24)
+SFM_SILHOUETTE = {"rays_per_view": 64, "samples": 32, "carving_views": 32, "max_end_misfit": 0.04}
 #: unless ``silhouette.iterations`` is set, the refinement takes enough steps for each frame's rays to be drawn
 #: this many times on average (from 291 frames on: SilhouetteConfig's 400 steps, its cap), and at least
 #: :data:`SILHOUETTE_MIN_ITERATIONS`
@@ -798,19 +801,35 @@ class StructureFromMotion(PoseMethod):
         _, kept, dev = robust_rotation_offset(np.stack([m for m, _ in both]), np.stack([h for _, h in both]))
         return float(np.median(dev[kept]))
 
+    def _hand_fixed(self, seq: Sequence, work_dir) -> PosesFile:
+        """``hand-fixed``'s poses of ``seq``, cached in ``work_dir`` as ``poses_hand-fixed.json``."""
+        from showme.poses.run import estimate_poses
+
+        c = self.conf
+        hand_file = None if work_dir is None else Path(work_dir) / "poses_hand-fixed.json"
+        return estimate_poses(seq, "hand-fixed", hand_file,
+                              {"masks": c.masks, "sleeve_rgb": c.sleeve_rgb, "hand": c.hand})[0]
+
+    def _start_hand_rotations(self, seq: Sequence, work_dir) -> None:
+        """Start :meth:`_hand_rotations`' detection on a thread of its own (:class:`BackgroundCall`) when the
+        loop pairs will want it (``loop_prior: hand``, ``loop_pairs`` not 0); :meth:`_hand_rotations` waits
+        for it. The detections do not depend on the thread they run on."""
+        c = self.conf
+        memo = self.__dict__.setdefault("_hand_memo", {})
+        if c.loop_prior == "hand" and c.loop_pairs != 0 and seq.seq_id not in memo:
+            memo[seq.seq_id] = BackgroundCall(self._hand_fixed, seq, work_dir, name=f"hand-{seq.seq_id}")
+
     def _hand_rotations(self, seq: Sequence, names: list[str], work_dir) -> list | None:
         """Each frame's rotation (3x3, ``cam_from_obj``) from ``hand-fixed`` (``None`` where the hand was not
         seen), cached in ``work_dir`` as ``poses_hand-fixed.json``; ``None`` with ``loop_prior: none``."""
-        from showme.poses.run import estimate_poses
-
         c = self.conf
         if c.loop_prior != "hand":
             return None
         memo = self.__dict__.setdefault("_hand_memo", {})  # without work_dir, one detection per sequence
         if seq.seq_id not in memo:
-            hand_file = None if work_dir is None else Path(work_dir) / "poses_hand-fixed.json"
-            memo[seq.seq_id] = estimate_poses(seq, "hand-fixed", hand_file,
-                                              {"masks": c.masks, "sleeve_rgb": c.sleeve_rgb, "hand": c.hand})[0]
+            memo[seq.seq_id] = self._hand_fixed(seq, work_dir)
+        if isinstance(memo[seq.seq_id], BackgroundCall):  # started by _start_hand_rotations
+            memo[seq.seq_id] = memo[seq.seq_id].result()
         hand = memo[seq.seq_id]
         return [None if hand.poses.get(n[:-4]) is None else np.asarray(hand.poses[n[:-4]])[:3, :3] for n in names]
 
@@ -892,6 +911,9 @@ class StructureFromMotion(PoseMethod):
             pair.overlap = c.overlap
             pair.quadratic_overlap = True
             pair.loop_detection = False
+            # the hand's rotations for the loop pairs' gate are detected on the second core while COLMAP
+            # matches the sequential pairs on one (pycolmap releases Python's lock while it matches)
+            self._start_hand_rotations(seq, work_dir)
             pycolmap.match_sequential(db, matching_options=match, pairing_options=pair, device=pycolmap.Device.cpu)
             loops = self._loop_pairs(seq, names, lambda: _database_descriptors(db, names), work_dir, timings)
             if loops:
@@ -910,7 +932,8 @@ class StructureFromMotion(PoseMethod):
                     work_dir, timings: dict) -> list[tuple[int, int]]:
         """Pairs beyond the sequential ones (:mod:`showme.poses.features.retrieval`) between frames whose
         hand orientations agree (``loop_prior: hand``; the ``hand-fixed`` poses, cached in ``work_dir``
-        as ``poses_hand-fixed.json``; its seconds in ``timings["loop_prior_s"]``); none for a sequence short
+        as ``poses_hand-fixed.json``; the seconds spent waiting for it, when it ran beside the sequential
+        matching, in ``timings["loop_prior_s"]``); none for a sequence short
         enough to be matched exhaustively. ``descriptors()`` gives each frame's descriptors: called only
         when the pairs are ranked by appearance (``loop_pairs > 0``)."""
         from showme.poses.features.retrieval import allowed_pairs, loop_pairs, orientation_agrees
