@@ -64,21 +64,20 @@ def sleeve_table(seqs, every: int) -> None:
     from showme.data.layout import LABEL_ARM, LABEL_HAND, LABEL_OBJECT
     from showme.masks.background import fit_background
 
-    rules = [("RGB distance", 0.0), ("+ chromaticity", None)]
+    rules = [("RGB distance", 0.0), ("+ chromaticity", 0.05)]
     print(f"background masks against the GT hand-object masks, every {every}th frame, sleeve removed by each rule:\n"
           "mean IoU / lowest IoU / sleeve in the mask / hand-object missed (shares of the hand-object's area)\n")
     print(f"{'sequence':15s} {'object':22s} {'sleeve RGB':>14s} " + " ".join(f"{r:>30s}" for r, _ in rules))
     totals = []
     for seq in seqs:
         model = fit_background(seq)
-        default_tol = model.sleeve_chroma_tol
         scores = [[] for _ in rules]
         for fid in seq.frame_ids[::every]:
             labels, rgb = seq.mask(fid), seq.rgb(fid)
             gt = np.isin(labels, (LABEL_HAND, LABEL_OBJECT))
             area = max(1, int(gt.sum()))
             for k, (_, tol) in enumerate(rules):
-                model.sleeve_chroma_tol = default_tol if tol is None else tol
+                model.sleeve_chroma_tol = tol
                 m = model.mask(rgb)
                 scores[k].append((iou(m, gt), (m & (labels == LABEL_ARM)).sum() / area, (gt & ~m).sum() / area))
         sleeve = "-" if model.sleeve_rgb is None else ",".join(str(int(round(v))) for v in model.sleeve_rgb)

@@ -46,9 +46,10 @@ def _frame(h=120, w=160, seed=0):
 
 def test_the_background_mask_leaves_the_shaded_sleeve_out():
     rgb, bg, hand, sleeve = _frame()
-    model = BackgroundModel(bg, BLUE_SLEEVE.astype(np.float32), refine=False)
+    model = BackgroundModel(bg, BLUE_SLEEVE.astype(np.float32), refine=False, sleeve_chroma_tol=0.05)
     m = model.mask(rgb)
     assert not (m & sleeve).any()
     assert (m & hand).sum() / (m | hand).sum() > 0.95
-    model.sleeve_chroma_tol = 0.0  # the RGB distance alone keeps the sleeve's dark side
+    model.sleeve_chroma_tol = 0.0  # the default, the RGB distance alone: the sleeve's dark side stays
     assert (model.mask(rgb) & sleeve).sum() > 0.2 * sleeve.sum()
+    assert BackgroundModel(bg, BLUE_SLEEVE.astype(np.float32)).sleeve_chroma_tol == 0.0

@@ -4,8 +4,8 @@ sleeve colour, and per frame the difference mask refined by GrabCut.
 
 A pixel is foreground when its colour is far from the background, minus the sleeve (pixels near the
 sleeve colour, given or estimated as the dominant colour of the foreground where it meets the image
-border, and, for a coloured sleeve, pixels of its chromaticity in its shades: :func:`sleeve_like`),
-cleaned by a morphological opening, keeping the largest connected component; then refined
+border; with ``sleeve_chroma_tol`` over 0, also pixels of a coloured sleeve's chromaticity in its shades:
+:func:`sleeve_like`, off by default, see :class:`BackgroundModel`), cleaned by a morphological opening, keeping the largest connected component; then refined
 per frame by GrabCut around it (the difference mask as probable foreground, its eroded core as sure
 foreground, a band around it as probable background, the rest as sure background).
 """
@@ -33,7 +33,12 @@ class BackgroundModel:
     refine: bool = True
     info: dict = field(default_factory=dict)
     unknown: np.ndarray | None = None  # HxW bool: background never seen there; always foreground
-    sleeve_chroma_tol: float = 0.05
+    # the sleeve's shades (sleeve_like) left out too when over 0 (0.05 measured): the masks' mean IoU on the
+    # bench 0.885 -> 0.978 and the cracker box's and bleach cleanser's sfm 40 -> 99%, but without the sleeve's
+    # keypoints (the generator's forearm turns with the hand) and with sfm's moving-pixel filter, SfM breaks
+    # into pieces on the potted meat can, the bottle and bench_run.py's video (rotation error 2.1 -> 12.4
+    # degrees); off until that filter is measured again without the sleeve (docs/benchmarks.md, 2026-12-24)
+    sleeve_chroma_tol: float = 0.0
     sleeve_shades: tuple[float, float] = (0.3, 1.6)
 
     def mask(self, rgb: np.ndarray) -> np.ndarray:

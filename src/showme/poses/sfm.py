@@ -189,8 +189,9 @@ def sfm_features(seq: Sequence, features: str) -> str:
 #: against 88.7% with the check's settings), and the refined poses kept only when they bring the misfit under
 #: 0.04 (the bench's own masks: 0.0001-0.028 after it; `bench_run.py`'s video with the background model's masks:
 #: 0.36 -> 0.31, and refined there its rotation error went from 2.48° to 4.07°; the power drill's background
-#: masks, a fifth of the drill cut away with the sleeve's colour: 0.56 -> 0.062, corrections of 11° median that
-#: took its sfm from 100% to 15.6% @(5cm & 10°); docs/benchmarks.md, 2026-12-24)
+#: masks with the sleeve's shades removed, a fifth of the drill cut away with the sleeve's colour: 0.56 -> 0.062,
+#: corrections of 11° median that took its sfm to 15.6% @(5cm & 10°), 100% unrefined; docs/benchmarks.md,
+#: 2026-12-24)
 SFM_SILHOUETTE = {"rays_per_view": 64, "samples": 32, "carving_views": 32, "max_end_misfit": 0.04}
 #: unless ``silhouette.iterations`` is set, the refinement takes enough steps for each frame's rays to be drawn
 #: this many times on average (from 291 frames on: SilhouetteConfig's 400 steps, its cap), and at least
