@@ -62,9 +62,9 @@ def sleeve_table(seqs, every: int) -> None:
     """The background model's masks with the sleeve removed by its RGB distance alone and with its
     chromaticity (one model per sequence), against the GT hand-object masks."""
     from showme.data.layout import LABEL_ARM, LABEL_HAND, LABEL_OBJECT
-    from showme.masks.background import fit_background
+    from showme.masks.background import SLEEVE_CHROMA_TOL, fit_background
 
-    rules = [("RGB distance", 0.0), ("+ chromaticity", 0.05)]
+    rules = [("RGB distance", 0.0), ("+ chromaticity", SLEEVE_CHROMA_TOL)]
     print(f"background masks against the GT hand-object masks, every {every}th frame, sleeve removed by each rule:\n"
           "mean IoU / lowest IoU / sleeve in the mask / hand-object missed (shares of the hand-object's area)\n")
     print(f"{'sequence':15s} {'object':22s} {'sleeve RGB':>14s} " + " ".join(f"{r:>30s}" for r, _ in rules))

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from showme.masks.background import BackgroundModel, sleeve_like
+from showme.masks.background import SLEEVE_CHROMA_TOL, BackgroundModel, sleeve_like
 
 BLUE_SLEEVE = np.array([30.0, 90.0, 200.0])
 SKIN = np.array([200.0, 150.0, 120.0])
@@ -46,7 +46,8 @@ def _frame(h=120, w=160, seed=0):
 
 def test_the_background_mask_leaves_the_shaded_sleeve_out():
     rgb, bg, hand, sleeve = _frame()
-    model = BackgroundModel(bg, BLUE_SLEEVE.astype(np.float32), refine=False, sleeve_chroma_tol=0.05)
+    model = BackgroundModel(bg, BLUE_SLEEVE.astype(np.float32), refine=False,
+                            sleeve_chroma_tol=SLEEVE_CHROMA_TOL)
     m = model.mask(rgb)
     assert not (m & sleeve).any()
     assert (m & hand).sum() / (m | hand).sum() > 0.95

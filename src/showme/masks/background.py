@@ -5,9 +5,10 @@ sleeve colour, and per frame the difference mask refined by GrabCut.
 A pixel is foreground when its colour is far from the background, minus the sleeve (pixels near the
 sleeve colour, given or estimated as the dominant colour of the foreground where it meets the image
 border; with ``sleeve_chroma_tol`` over 0, also pixels of a coloured sleeve's chromaticity in its shades:
-:func:`sleeve_like`, off by default, see :class:`BackgroundModel`), cleaned by a morphological opening, keeping the largest connected component; then refined
-per frame by GrabCut around it (the difference mask as probable foreground, its eroded core as sure
-foreground, a band around it as probable background, the rest as sure background).
+:func:`sleeve_like`, off by default, see :class:`BackgroundModel`), cleaned by a morphological opening,
+keeping the largest connected component; then refined per frame by GrabCut around it (the difference
+mask as probable foreground, its eroded core as sure foreground, a band around it as probable
+background, the rest as sure background).
 """
 
 from __future__ import annotations
@@ -19,6 +20,12 @@ import numpy as np
 from showme.data.sequence import Sequence
 from showme.errors import ShowmeError
 from showme.masks.components import largest_component
+
+
+#: :func:`sleeve_like`'s chromaticity tolerance as measured (``benchmarks/bench_masks.py --sleeve``) and the
+#: shades of the sleeve's brightness it accepts
+SLEEVE_CHROMA_TOL = 0.05
+SLEEVE_SHADES = (0.3, 1.6)
 
 
 @dataclass
@@ -39,7 +46,7 @@ class BackgroundModel:
     # into pieces on the potted meat can, the bottle and bench_run.py's video (rotation error 2.1 -> 12.4
     # degrees); off until that filter is measured again without the sleeve (docs/benchmarks.md, 2026-12-24)
     sleeve_chroma_tol: float = 0.0
-    sleeve_shades: tuple[float, float] = (0.3, 1.6)
+    sleeve_shades: tuple[float, float] = SLEEVE_SHADES
 
     def mask(self, rgb: np.ndarray) -> np.ndarray:
         img = rgb.astype(np.float32)
@@ -73,8 +80,8 @@ class BackgroundModel:
 COLOURED_SLEEVE = 0.12
 
 
-def sleeve_like(img: np.ndarray, sleeve_rgb: np.ndarray, threshold: float, chroma_tol: float = 0.05,
-                shades: tuple[float, float] = (0.3, 1.6)) -> np.ndarray:
+def sleeve_like(img: np.ndarray, sleeve_rgb: np.ndarray, threshold: float, chroma_tol: float = SLEEVE_CHROMA_TOL,
+                shades: tuple[float, float] = SLEEVE_SHADES) -> np.ndarray:
     """``HxW`` bool: the pixels of ``img`` (``HxWx3`` float32 RGB, 0-255) that look like the sleeve.
 
     A pixel within ``threshold`` (RGB distance) of ``sleeve_rgb``; and, for a coloured sleeve
