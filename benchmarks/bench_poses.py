@@ -14,7 +14,10 @@ odometry), ``hybrid-fullba`` (SfM's points and the hand keypoints in the pose gr
 ``hybrid-rgb-ba`` (the RGB-only route with its adjustment) are the choices behind the defaults.
 
 A method may carry settings, read as ``--set`` reads them: ``hybrid-rgb:sfm.band_filter=true`` (its poses
-file is named after the whole variant, so that it is not reused for another).
+file is named after the whole variant, so that it is not reused for another). ``hand_length_m=person``
+gives the method each sequence's true hand length (the GT hand's, wrist to the middle fingertip): the one
+number an RGB video cannot show, as a user who measured their hand would give it
+(``hybrid-rgb:hand_length_m=person``).
 
 Run: .venv/bin/python benchmarks/bench_poses.py [DATA] [--out OUT] [--methods a,b,...] [--sequences ID,...]
 """
@@ -35,6 +38,19 @@ def variant(text: str) -> tuple[str, dict]:
 
     name, *rest = text.split(":")
     return name, _parse_settings(rest)
+
+
+def person_hand_length(seq) -> float:
+    """The sequence's GT hand length in metres (wrist to the middle fingertip along the finger, median over
+    every 30th frame's GT keypoints)."""
+    from showme.errors import ShowmeError
+    from showme.poses.hand import hand_length
+
+    joints = seq.gt_joints()
+    if not joints:
+        raise ShowmeError(f"{seq.seq_id} has no GT hand keypoints", None,
+                          "hand_length_m=person needs a synthetic sequence (or one with GT joints)")
+    return float(np.median([hand_length(joints[f]) for f in sorted(joints)[::30]]))
 
 
 def main() -> None:
@@ -66,6 +82,8 @@ def main() -> None:
         gt = seq.gt_poses()
         for m in methods:
             name, conf = variant(m)
+            if conf.get("hand_length_m") == "person":
+                conf["hand_length_m"] = round(person_hand_length(seq), 4)
             out = Path(args.out) / seq.seq_id / f"poses_{m.replace(':', '_').replace('=', '-')}.json"
             pf, path = estimate_poses(seq, name, out, conf)  # a method, or a preset of one (`showme methods`)
             r = evaluate_rigid(pf.poses, gt, metric_scale=pf.metric_scale)

@@ -5,7 +5,8 @@ The video is encoded here from a synthetic sequence (`--frames` frames at 30 fra
 bench_data/run_video/); `showme run` then runs with its defaults (hybrid poses, the vh preview, sdf) and
 no intrinsics, in a fresh folder, as a user's video would. With --true-intrinsics it is given the
 sequence's camera instead; --set METHOD.KEY=VALUE passes settings as `showme run --set` does (e.g.
---set hybrid.sfm.static_filter=false for SfM without its static-pixel filter). Prints the
+--set hybrid.sfm.static_filter=false for SfM without its static-pixel filter, also in the focal-length run;
+--sleeve-shades for masks without the sleeve's shades). Prints the
 rotation error of the poses against the sequence's GT (after a similarity alignment) too, and, with metric
 poses, the mesh scored again with ICP's scale free (the shape apart from the scale the hand gave;
 --set hybrid.hand_length_m=L gives the person's hand length, as a user who measured it would).
@@ -19,7 +20,7 @@ so a mesh setting (--set sdf.KEY=VALUE) reruns the mesh stage alone on the same 
 reused stages keep the seconds of the run that computed them.
 
 Run: .venv/bin/python benchmarks/bench_run.py [--frames 600] [--recon sdf] [--true-intrinsics] [--set METHOD.K=V]
-     [--focal-scale F] [--reuse-from DIR]
+     [--focal-scale F] [--reuse-from DIR] [--sleeve-shades]
 """
 
 from __future__ import annotations
@@ -49,6 +50,8 @@ def main() -> None:
     ap.add_argument("--true-intrinsics", action="store_true")
     ap.add_argument("--set", dest="settings", action="append", default=[],
                     help="setting METHOD.KEY=VALUE of showme run (repeatable)")
+    ap.add_argument("--sleeve-shades", action="store_true",
+                    help="showme run --sleeve-shades: the masks drop the sleeve's shades too")
     ap.add_argument("--focal-scale", type=float, default=1.0,
                     help="the synthetic camera's focal length over the release camera's (showme synth --focal-scale)")
     ap.add_argument("--reuse-from", type=Path, default=None,
@@ -68,7 +71,7 @@ def main() -> None:
         vw.release()
         print(f"generated {args.frames} frames and encoded {video} in {time.time() - t0:.0f} s")
     seq = open_sequence(next(p for p in (base / "data").iterdir() if p.is_dir()))
-    tag = "".join(c if c.isalnum() else "_" for c in "_".join(args.settings))[:40]
+    tag = "".join(c if c.isalnum() else "_" for c in "_".join(args.settings))[:40] + ("_shades" if args.sleeve_shades else "")
     out = base / f"out_{args.recon}{'_K' if args.true_intrinsics else ''}{'_' + tag if tag else ''}"
     if args.reuse_from is not None and args.reuse_from.resolve() == out.resolve():
         raise SystemExit(f"--reuse-from {args.reuse_from} is this run's own folder, which a run starts by removing: "
@@ -81,6 +84,8 @@ def main() -> None:
     cmd = [sys.executable, "-m", "showme", "run", str(video), "--out", str(out), "--recon", args.recon]
     for item in args.settings:
         cmd += ["--set", item]
+    if args.sleeve_shades:
+        cmd += ["--sleeve-shades"]
     if args.true_intrinsics:
         K = seq.intrinsics()
         cmd += ["--fx", str(K.fx), "--fy", str(K.fy), "--cx", str(K.cx), "--cy", str(K.cy)]

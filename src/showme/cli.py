@@ -658,6 +658,9 @@ def run_cmd(input_path: Path = typer.Argument(..., metavar="INPUT", help="A vide
             decompose: bool = typer.Option(True, help="Split the mesh into the object, the fitted hand and their "
                                            "contacts (OUT/decompose/; --set decompose.KEY=VALUE)."),
             sleeve_color: Optional[str] = typer.Option(None, help="Sleeve colour R,G,B to remove (default: estimated)."),
+            sleeve_shades: bool = typer.Option(False, help="The masks also drop the sleeve's shades (its "
+                                               "chromaticity at 0.3-1.6 times its brightness): cleaner masks, "
+                                               "measured slower and no better on a video (docs/benchmarks.md)."),
             frames: int = typer.Option(1, help="Keep every N-th frame of the input."),
             max_size: int = typer.Option(640, help="Resize so that the longest side is at most this (0: keep)."),
             max_frames: int = typer.Option(300, help="At most this many frames, evenly spread (0: all)."),
@@ -683,7 +686,7 @@ def run_cmd(input_path: Path = typer.Argument(..., metavar="INPUT", help="A vide
         raise ShowmeError("--fy/--cx/--cy need --fx", None, "give --fx (and optionally the others)")
     conf = _parse_method_settings(setting, [poses, recon, "decompose"])
     cfg = RunConfig(poses=poses, recon=recon, preview=preview, intrinsics=intr, sleeve_rgb=_parse_rgb(sleeve_color),
-                    step=frames, max_size=max_size, max_frames=max_frames, recon_conf=conf.get(recon, {}),
+                    sleeve_shades=sleeve_shades, step=frames, max_size=max_size, max_frames=max_frames, recon_conf=conf.get(recon, {}),
                     poses_conf=conf.get(poses, {}), decompose=decompose, decompose_conf=conf.get("decompose", {}))
     run_pipeline(input_path, out, cfg)
 

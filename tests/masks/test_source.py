@@ -41,3 +41,24 @@ def test_the_background_source_says_which_sleeve_colour_it_removed(hand_seq):
     given = MaskSource(open_sequence(hand_seq), "background", sleeve_rgb=[30, 160, 60])
     assert given.source == "background" and given.sleeve_rgb == [30.0, 160.0, 60.0]
     assert MaskSource(open_sequence(hand_seq), "sequence").sleeve_rgb is None
+
+
+def test_the_sleeve_shades_setting_reaches_the_background_model_and_takes_sleeve_away(hand_seq):
+    from showme.masks.background import SLEEVE_CHROMA_TOL
+
+    seq = open_sequence(hand_seq)
+    plain = MaskSource(seq, "background")
+    shades = MaskSource(seq, "background", sleeve_shades=True)
+    assert plain.impl.model.sleeve_chroma_tol == 0.0
+    assert shades.impl.model.sleeve_chroma_tol == SLEEVE_CHROMA_TOL
+    # the same background and sleeve colour; the shades' rule only takes pixels away, and on this coloured
+    # sleeve it takes some, while the GT hand-object stays covered as well as before
+    np.testing.assert_array_equal(plain.sleeve_rgb, shades.sleeve_rgb)
+    gt = MaskSource(seq, "sequence")
+    fewer, kept = [], []
+    for fid in seq.frame_ids[::8]:
+        a, b, g = plain(fid), shades(fid), gt(fid)
+        fewer.append(int(a.sum()) - int(b.sum()))
+        kept.append((b & g).sum() / max(1, (a & g).sum()))
+    assert max(fewer) > 0 and min(fewer) >= 0
+    assert min(kept) > 0.97

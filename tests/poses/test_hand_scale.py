@@ -88,3 +88,12 @@ def test_showme_info_says_where_the_metric_scale_comes_from(tmp_path):
     line = format_poses_file_summary(poses_file_summary(write_poses(
         tmp_path / "q.json", PosesFile("s", "sfm", poses, False, info={}))))
     assert "unknown scale" in line and "from" not in line.split("unknown scale")[1]
+
+
+def test_the_detections_cache_key_has_sleeve_shades_only_when_it_is_on():
+    from showme.poses.hand import DetectionSettings
+
+    off = DetectionSettings().detection()
+    on = DetectionSettings.from_dict({"sleeve_shades": True}).detection()
+    assert "sleeve_shades" not in off and "hand_length_m" not in off  # the caches made before it stay valid
+    assert on.pop("sleeve_shades") is True and on == off

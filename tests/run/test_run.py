@@ -202,6 +202,12 @@ def test_run_sfm_settings_reach_sfm_and_the_hybrids_unless_the_user_set_them():
     assert get_method("hybrid", _sfm_settings("hybrid", {}, False)).conf.sfm["static_filter"] is False
     assert _sfm_settings("hybrid", {"sfm": {"static_filter": True}}, False) == {"sfm": {"static_filter": True}}
     assert _sfm_settings("hand-fixed", {"x": 1}, True) == {"x": 1}
+    # the filter the user set for the poses' SfM, in any of its spellings, is the focal-length run's too
+    from showme.run.pipeline import _user_static_filter
+
+    assert _user_static_filter({}) is None and _user_static_filter({"sfm": {"max_num_features": 9}}) is None
+    for conf in ({"static_filter": False}, {"sfm.static_filter": False}, {"sfm": {"static_filter": False}}):
+        assert _user_static_filter(conf) is False
 
 
 

@@ -5,7 +5,7 @@ sleeve colour, and per frame the difference mask refined by GrabCut.
 A pixel is foreground when its colour is far from the background, minus the sleeve (pixels near the
 sleeve colour, given or estimated as the dominant colour of the foreground where it meets the image
 border; with ``sleeve_chroma_tol`` over 0, also pixels of a coloured sleeve's chromaticity in its shades:
-:func:`sleeve_like`, off by default, see :class:`BackgroundModel`), cleaned by a morphological opening,
+:func:`sleeve_like`, off by default: the methods' ``sleeve_shades`` setting; see :class:`BackgroundModel`), cleaned by a morphological opening,
 keeping the largest connected component; then refined per frame by GrabCut around it (the difference
 mask as probable foreground, its eroded core as sure foreground, a band around it as probable
 background, the rest as sure background).
@@ -40,20 +40,20 @@ class BackgroundModel:
     refine: bool = True
     info: dict = field(default_factory=dict)
     unknown: np.ndarray | None = None  # HxW bool: background never seen there; always foreground
-    # the sleeve's shades (sleeve_like) left out too when over 0 (0.05 measured): the masks' mean IoU on the
-    # bench 0.885 -> 0.978 and the cracker box's and bleach cleanser's sfm 40 -> 99%, but without the sleeve's
-    # keypoints (the generator's forearm turns with the hand) and with sfm's moving-pixel filter, SfM breaks
-    # into pieces on the potted meat can, the bottle and bench_run.py's video (rotation error 2.1 -> 12.4
-    # degrees); off until that filter is measured again without the sleeve (docs/benchmarks.md, 2026-12-24)
+    # the sleeve's shades (sleeve_like) left out too when over 0 (SLEEVE_CHROMA_TOL measured; the methods'
+    # `sleeve_shades` setting): the masks' mean IoU on the bench 0.885 -> 0.978; with sfm's moving-pixel filter
+    # off too, the bench's background-mask route 74.7 -> 80.6% with the depth's scale (39.5 -> 50.0% RGB only),
+    # but bench_run.py's video 2.14 -> 2.67 degrees and 437 -> 677 s (its SfM needs every pair); off by default
+    # (docs/benchmarks.md, 2026-12-24)
     sleeve_chroma_tol: float = 0.0
-    sleeve_shades: tuple[float, float] = SLEEVE_SHADES
+    sleeve_brightness_range: tuple[float, float] = SLEEVE_SHADES
 
     def mask(self, rgb: np.ndarray) -> np.ndarray:
         img = rgb.astype(np.float32)
         not_sleeve = None
         if self.sleeve_rgb is not None:
             not_sleeve = ~sleeve_like(img, self.sleeve_rgb, self.sleeve_threshold, self.sleeve_chroma_tol,
-                                      self.sleeve_shades)
+                                      self.sleeve_brightness_range)
         m = self.difference_mask(img, not_sleeve)
         if self.refine:
             m = grabcut_refine(rgb, m)
@@ -145,8 +145,10 @@ def grabcut_refine(rgb: np.ndarray, mask: np.ndarray, band: int = 25, iterations
 BACKGROUND_ESTIMATORS = ("modes", "median")
 
 
-def fit_background(seq: Sequence, samples: int = 60, sleeve_rgb=None, estimator: str = "modes") -> BackgroundModel:
-    """The background model of ``seq`` from ``samples`` evenly spaced frames.
+def fit_background(seq: Sequence, samples: int = 60, sleeve_rgb=None, estimator: str = "modes",
+                   sleeve_shades: bool = False) -> BackgroundModel:
+    """The background model of ``seq`` from ``samples`` evenly spaced frames; ``sleeve_shades``: its masks
+    drop the sleeve's shades too (``sleeve_chroma_tol`` :data:`SLEEVE_CHROMA_TOL`, see :class:`BackgroundModel`).
 
     ``estimator``: ``modes`` (the median, repaired where the hand-object covers a pixel in many frames:
     :func:`showme.masks.static_background.static_background`) or ``median`` (the per-pixel median alone).
@@ -168,7 +170,8 @@ def fit_background(seq: Sequence, samples: int = 60, sleeve_rgb=None, estimator:
     else:
         bg, unknown, info = np.median(stack, axis=0), None, {}
     model = BackgroundModel(bg, None if sleeve_rgb is None else np.asarray(sleeve_rgb, np.float32),
-                            threshold=threshold, info=info, unknown=unknown)
+                            threshold=threshold, info=info, unknown=unknown,
+                            sleeve_chroma_tol=SLEEVE_CHROMA_TOL if sleeve_shades else 0.0)
     if sleeve_rgb is None:
         model.sleeve_rgb = estimate_sleeve_color(stack, bg, model.threshold)
     moving = np.mean([np.mean(np.linalg.norm(f - bg, axis=2) > model.threshold) for f in stack])

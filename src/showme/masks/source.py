@@ -34,6 +34,9 @@ class MaskSettings(Settings):
                                       "multi-camera scene) or one source by name")
     sleeve_rgb: list[float] | None = setting(None, "sleeve colour R,G,B 0-255 removed from estimated masks "
                                                    "(null: estimated)")
+    sleeve_shades: bool = setting(False, "the background model's masks also drop the sleeve's shades (its "
+                                         "chromaticity at 0.3-1.6 times its brightness; off: the RGB distance "
+                                         "to its colour alone)")
 
 
 class Source:
@@ -45,7 +48,7 @@ class Source:
     missing = ""
     fix = ""
 
-    def __init__(self, seq: Sequence, sleeve_rgb=None):
+    def __init__(self, seq: Sequence, sleeve_rgb=None, sleeve_shades: bool = False):
         self.seq = seq
 
     @staticmethod
@@ -99,7 +102,7 @@ class DepthMasks(Source):
     def available(seq: Sequence) -> bool:
         return seq.has_depth or (seq.path / "seg").is_dir()
 
-    def __init__(self, seq, sleeve_rgb=None):
+    def __init__(self, seq, sleeve_rgb=None, sleeve_shades: bool = False):
         from showme.masks.depth import SegmentConfig, SleeveModel, estimate_sleeve_from_depth
 
         super().__init__(seq)
@@ -130,11 +133,11 @@ class BackgroundMasks(Source):
 
     name = "background"
 
-    def __init__(self, seq, sleeve_rgb=None):
+    def __init__(self, seq, sleeve_rgb=None, sleeve_shades: bool = False):
         from showme.masks.background import fit_background
 
         super().__init__(seq)
-        self.model = fit_background(seq, sleeve_rgb=sleeve_rgb)
+        self.model = fit_background(seq, sleeve_rgb=sleeve_rgb, sleeve_shades=sleeve_shades)
 
     def __call__(self, fid):
         return self.model.mask(self.seq.rgb(fid))
@@ -151,7 +154,7 @@ class GtMasks(Source):
 
     name = "gt"
 
-    def __init__(self, seq, sleeve_rgb=None):
+    def __init__(self, seq, sleeve_rgb=None, sleeve_shades: bool = False):
         super().__init__(seq)
         self.meshes = (seq.ho_mesh().mesh, seq.obj_mesh().mesh if seq.has_mesh("obj") else None)
 
@@ -177,7 +180,7 @@ class MaskSource:
     """Hand-object masks of one sequence from the chosen source (``auto``: the first of
     :data:`AUTO_CHAIN` that applies); ``source`` is the name of the one used."""
 
-    def __init__(self, seq: Sequence, source: str = "auto", sleeve_rgb=None):
+    def __init__(self, seq: Sequence, source: str = "auto", sleeve_rgb=None, sleeve_shades: bool = False):
         if source not in MASK_SOURCES:
             raise ShowmeError(f"unknown mask source '{source}'", None, f"use one of {', '.join(MASK_SOURCES)}")
         if source == "auto":
@@ -186,7 +189,7 @@ class MaskSource:
         if not cls.available(seq):
             raise ShowmeError(cls.missing, seq.path, cls.fix)
         self.seq, self.source = seq, source
-        self.impl = cls(seq, sleeve_rgb)
+        self.impl = cls(seq, sleeve_rgb, sleeve_shades)
         logger.info("%s: hand-object masks from %s", seq.seq_id, source)
 
     def __call__(self, fid: str) -> np.ndarray | None:

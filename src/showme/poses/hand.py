@@ -76,8 +76,10 @@ class DetectionSettings(MaskSettings):
         "detector's)")
 
     def detection(self) -> dict:
-        """The detector's settings alone (the key of its cache; the hand length scales its output after it)."""
-        return {f.name: getattr(self, f.name) for f in fields(DetectionSettings) if f.name != "hand_length_m"}
+        """The detector's settings alone (the key of its cache; the hand length scales its output after it;
+        ``sleeve_shades`` only when on, so that the caches made before it stay valid)."""
+        return {f.name: getattr(self, f.name) for f in fields(DetectionSettings)
+                if f.name != "hand_length_m" and not (f.name == "sleeve_shades" and not self.sleeve_shades)}
 
 
 def scaled_to_hand_length(dets: dict[str, dict | None], frames: list[str], length_m: float) -> tuple[dict, dict]:
@@ -117,7 +119,7 @@ def detect_sequence(seq: Sequence, conf: DetectionSettings, work_dir: Path | Non
     path = None if work_dir is None else cache_path(work_dir, "detections", key, ".json")
 
     def compute() -> dict[str, dict | None]:
-        masks = MaskSource(seq, conf.masks, conf.sleeve_rgb)
+        masks = MaskSource(seq, conf.masks, conf.sleeve_rgb, conf.sleeve_shades)
         out: dict[str, dict | None] = {}
         hand = None if conf.hand == "auto" else conf.hand
         with HandDetector(video=conf.video, hand=hand) as det:

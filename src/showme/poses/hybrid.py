@@ -317,7 +317,7 @@ class Hybrid(PoseMethod):
 
     def estimate(self, seq: Sequence, work_dir=None) -> PosesFile:
         c = self.conf
-        common = {"masks": c.masks, "sleeve_rgb": c.sleeve_rgb}
+        common = {"masks": c.masks, "sleeve_rgb": c.sleeve_rgb, "sleeve_shades": c.sleeve_shades}
         hand_conf = {**common, "hand": c.hand, "hand_length_m": c.hand_length_m}
         from showme.poses.run import estimate_poses
 
@@ -460,9 +460,9 @@ class Hybrid(PoseMethod):
         c = self.conf
         cfg = OdometryConfig(**c.odometry)
         key = {"seq": seq.seq_id, "frames": seq.frame_ids, "masks": c.masks, "sleeve": c.sleeve_rgb,
-               "odometry": cfg.to_dict()}
+               "odometry": cfg.to_dict(), **({"sleeve_shades": True} if c.sleeve_shades else {})}
         path = None if work_dir is None else cache_path(work_dir, "odometry", key, ".npz")
-        return cached(path, lambda: depth_odometry(seq, MaskSource(seq, c.masks, c.sleeve_rgb), cfg), load_odometry,
+        return cached(path, lambda: depth_odometry(seq, MaskSource(seq, c.masks, c.sleeve_rgb, c.sleeve_shades), cfg), load_odometry,
                       lambda odo, tmp: save_odometry(tmp, odo), f"{seq.seq_id} odometry cache")
 
     def _place_models(self, models, reference, centres, depth_scales, backbone_free: bool):
@@ -501,7 +501,7 @@ class Hybrid(PoseMethod):
         return placed, used, sims, metric, dropped
 
     def _masks(self, seq: Sequence, frames: list[str]) -> list:
-        src = MaskSource(seq, self.conf.masks, self.conf.sleeve_rgb)
+        src = MaskSource(seq, self.conf.masks, self.conf.sleeve_rgb, self.conf.sleeve_shades)
         return [src(f) for f in frames]
 
     def _silhouette_check(self, seq: Sequence, placed: dict, owner: dict,

@@ -458,7 +458,7 @@ class StructureFromMotion(PoseMethod):
         img_dir, mask_dir = work / "images", work / "masks"
         img_dir.mkdir(parents=True)
         mask_dir.mkdir()
-        masks = MaskSource(seq, sfm_mask_source(seq, c.masks), c.sleeve_rgb)
+        masks = MaskSource(seq, sfm_mask_source(seq, c.masks), c.sleeve_rgb, c.sleeve_shades)
         # SIFT's masks are dilated (its keypoints need the silhouette's edge); a learned backend keeps
         # the keypoints on the hand-object itself: one on the band around it sits on the static background
         dilate_px = c.mask_dilate_px if backend.name == "sift" else 0
@@ -809,7 +809,8 @@ class StructureFromMotion(PoseMethod):
         c = self.conf
         hand_file = None if work_dir is None else Path(work_dir) / "poses_hand-fixed.json"
         return estimate_poses(seq, "hand-fixed", hand_file,
-                              {"masks": c.masks, "sleeve_rgb": c.sleeve_rgb, "hand": c.hand})[0]
+                              {"masks": c.masks, "sleeve_rgb": c.sleeve_rgb, "sleeve_shades": c.sleeve_shades,
+                               "hand": c.hand})[0]
 
     def _start_hand_rotations(self, seq: Sequence, work_dir) -> None:
         """Start :meth:`_hand_rotations`' detection on a thread of its own (:class:`BackgroundCall`) when the
@@ -962,7 +963,8 @@ class StructureFromMotion(PoseMethod):
         extractor, matcher = components
         cache = Path(work_dir or ".") / f"features_{seq.seq_id}"
         key = {"images": {k: getattr(c, k) for k in ("normalise", "clahe_clip", "mask_dilate_px", "static_filter",
-                                                     "masks", "sleeve_rgb")}, "mask_source": mask_source}
+                                                     "masks", "sleeve_rgb")}, "mask_source": mask_source,
+               **({"sleeve_shades": True} if c.sleeve_shades else {})}  # off: the keys of before
         t0 = time.perf_counter()
         feats = extract_features(extractor, img_dir, mask_dir if mask_source != "none" else None, names, cache, key,
                                  c.max_num_features)

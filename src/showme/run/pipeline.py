@@ -55,6 +55,7 @@ class RunConfig:
     preview: bool = True
     intrinsics: list[float | None] | None = None  # fx, fy, cx, cy in pixels of the input (cx, cy None: centre)
     sleeve_rgb: list[float] | None = None
+    sleeve_shades: bool = False  # the background model's masks drop the sleeve's shades too (MaskSettings)
     step: int = 1
     max_size: int = 640
     max_frames: int = 300  # a longer video is subsampled evenly to this many frames (0: keep all)
@@ -240,7 +241,8 @@ def _masks(seq, config: RunConfig, rec: RunRecord, key: str):
     from showme.masks import MaskSource
 
     own = rec.stage("import").get("kind") == "sequence" and seq.has_masks
-    key = stage_key(key, sleeve_rgb=config.sleeve_rgb, own=own)
+    # sleeve_shades in the key only when on: the runs made before it keep their masks
+    key = stage_key(key, sleeve_rgb=config.sleeve_rgb, own=own, **({"sleeve_shades": True} if config.sleeve_shades else {}))
     if rec.current("masks", key):
         _say(f"2. masks: reusing ({rec.stage('masks')['source']})")
         return seq, key
@@ -254,7 +256,7 @@ def _masks(seq, config: RunConfig, rec: RunRecord, key: str):
         return seq, key
     _say("2. masks: static-background model minus the sleeve colour")
     try:
-        src = MaskSource(seq, "background", config.sleeve_rgb)
+        src = MaskSource(seq, "background", config.sleeve_rgb, config.sleeve_shades)
     except ShowmeError as e:
         if "hardly change" in e.problem:
             raise ShowmeError(e.problem, e.path, e.fix, exit_code=EXIT_STATIC) from None
@@ -281,7 +283,10 @@ def _intrinsics(seq, out: Path, config: RunConfig, rec: RunRecord, key: str):
     from showme.run.focal import choose_focal
 
     own = rec.stage("import").get("kind") == "sequence" and (seq.path / "intrinsics.json").is_file()
-    key = stage_key(key, intrinsics=config.intrinsics, own=own)
+    # the static-pixel filter the user set for the poses' SfM is the focal-length run's too (in the key only
+    # when set: the runs made before it keep their intrinsics)
+    static = _user_static_filter(config.poses_conf)
+    key = stage_key(key, intrinsics=config.intrinsics, own=own, **({} if static is None else {"static_filter": static}))
     if rec.current("intrinsics", key) and (seq.path / "intrinsics.json").is_file():
         _say(f"3. intrinsics: reusing ({rec.stage('intrinsics')['source']})")
         return seq, key
@@ -307,7 +312,8 @@ def _intrinsics(seq, out: Path, config: RunConfig, rec: RunRecord, key: str):
              f"{DEFAULT_HFOV_DEG:.0f} deg field of view), refined by SfM with the focal length free")
         source = "default from the image size"
         pf, sfm_path = estimate_poses(seq, f"sfm-{VIDEO_PRESET}", out / "work" / "poses_sfm_focal.json",
-                               _sfm_settings("sfm", {"refine_focal": True, "sleeve_rgb": config.sleeve_rgb},
+                               _sfm_settings("sfm", {"refine_focal": True, "sleeve_rgb": config.sleeve_rgb,
+                                                     **({} if static is None else {"static_filter": static})},
                                              _estimated_masks(rec)), force=True)
         registered = sum(T is not None for T in pf.poses.values())
         cams = (pf.info.get("cameras") or [[]])[0]
@@ -344,6 +350,15 @@ def video_method(name: str, registry) -> str:
     if preset is None and VIDEO_PRESET in cls.presets:
         return f"{cls.name}-{VIDEO_PRESET}"
     return name
+
+
+def _user_static_filter(conf: dict):
+    """The static-pixel filter the user set in the poses settings ``conf`` (``static_filter`` of ``sfm``,
+    ``sfm.static_filter`` or ``sfm: {static_filter: ...}`` of a hybrid), else ``None``."""
+    for value in (conf.get("static_filter"), conf.get("sfm.static_filter"), (conf.get("sfm") or {}).get("static_filter")):
+        if value is not None:
+            return value
+    return None
 
 
 def _sfm_settings(method: str, conf: dict, estimated_masks: bool) -> dict:
