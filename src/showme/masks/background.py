@@ -42,7 +42,7 @@ class BackgroundModel:
     unknown: np.ndarray | None = None  # HxW bool: background never seen there; always foreground
     # the sleeve's shades (sleeve_like) left out too when over 0 (SLEEVE_CHROMA_TOL measured; the methods'
     # `sleeve_shades` setting): the masks' mean IoU on the bench 0.885 -> 0.978; with sfm's moving-pixel filter
-    # off too, the bench's background-mask route 74.7 -> 80.6% with the depth's scale (39.5 -> 50.0% RGB only),
+    # off too, the bench's background-mask route 74.7 -> 80.6% with the depth's scale (39.6 -> 50.0% RGB only),
     # but bench_run.py's video 2.14 -> 2.67 degrees and 437 -> 677 s (its SfM needs every pair); off by default
     # (docs/benchmarks.md, 2026-12-24)
     sleeve_chroma_tol: float = 0.0

@@ -254,7 +254,8 @@ def _masks(seq, config: RunConfig, rec: RunRecord, key: str):
         rec.done("masks", key=key, source="the sequence's own masks", hand_check=found,
                  seconds=round(time.time() - t0, 2))
         return seq, key
-    _say("2. masks: static-background model minus the sleeve colour")
+    words = "static-background model minus the sleeve colour" + (" and its shades" if config.sleeve_shades else "")
+    _say(f"2. masks: {words}")
     try:
         src = MaskSource(seq, "background", config.sleeve_rgb, config.sleeve_shades)
     except ShowmeError as e:
@@ -268,7 +269,7 @@ def _masks(seq, config: RunConfig, rec: RunRecord, key: str):
         m = src(fid)
         areas.append(float(m.mean()))
         w.write_mask(fid, (m * LABEL_OBJECT).astype(np.uint8))
-    rec.done("masks", key=key, source="static-background model minus the sleeve colour", sleeve_rgb=src.sleeve_rgb,
+    rec.done("masks", key=key, source=words, sleeve_rgb=src.sleeve_rgb,
              hand_check=found, mean_area=round(float(np.mean(areas)), 4), empty=int(sum(a == 0 for a in areas)),
              seconds=round(time.time() - t0, 2))
     return open_sequence(seq.path), key
