@@ -686,7 +686,8 @@ def run_cmd(input_path: Path = typer.Argument(..., metavar="INPUT", help="A vide
         raise ShowmeError("--fy/--cx/--cy need --fx", None, "give --fx (and optionally the others)")
     conf = _parse_method_settings(setting, [poses, recon, "decompose"])
     cfg = RunConfig(poses=poses, recon=recon, preview=preview, intrinsics=intr, sleeve_rgb=_parse_rgb(sleeve_color),
-                    sleeve_shades=sleeve_shades, step=frames, max_size=max_size, max_frames=max_frames, recon_conf=conf.get(recon, {}),
+                    sleeve_shades=sleeve_shades, step=frames, max_size=max_size, max_frames=max_frames,
+                    recon_conf=conf.get(recon, {}),
                     poses_conf=conf.get(poses, {}), decompose=decompose, decompose_conf=conf.get("decompose", {}))
     run_pipeline(input_path, out, cfg)
 

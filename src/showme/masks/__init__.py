@@ -17,6 +17,7 @@ registered by name (:mod:`showme.masks.source`), ``auto`` the first that applies
 """
 
 from showme.masks.components import largest_component
-from showme.masks.source import MASK_SOURCES, SOURCES, MaskName, MaskSettings, MaskSource
+from showme.masks.source import MASK_SOURCES, SOURCES, MaskName, MaskSettings, MaskSource, sleeve_shades_key
 
-__all__ = ["MASK_SOURCES", "SOURCES", "MaskName", "MaskSettings", "MaskSource", "largest_component"]
+__all__ = ["MASK_SOURCES", "SOURCES", "MaskName", "MaskSettings", "MaskSource", "largest_component",
+           "sleeve_shades_key"]

@@ -38,6 +38,16 @@ class MaskSettings(Settings):
                                          "chromaticity at 0.3-1.6 times its brightness; off: the RGB distance "
                                          "to its colour alone)")
 
+    def mask_source(self, seq: Sequence, source: str | None = None) -> "MaskSource":
+        """The masks these settings give on ``seq`` (from ``source`` instead of ``masks`` when given)."""
+        return MaskSource(seq, source or self.masks, self.sleeve_rgb, self.sleeve_shades)
+
+
+def sleeve_shades_key(on: bool) -> dict:
+    """The part of a cache key that ``sleeve_shades`` adds: nothing when off, so that the keys (and the caches)
+    made before the setting stay valid."""
+    return {"sleeve_shades": True} if on else {}
+
 
 class Source:
     """One way to get a sequence's hand-object masks: ``name``, whether a sequence has what it needs

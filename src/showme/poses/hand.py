@@ -36,7 +36,7 @@ from showme.geometry.transforms import make_transform, transform_points
 from showme.log import logger, progress
 from showme.poses.base import PoseMethod, register
 from showme.poses.detector import HandDetector, mask_roi
-from showme.masks import MaskSettings, MaskSource
+from showme.masks import MaskSettings, sleeve_shades_key
 from showme.reuse import cache_path, cached
 from showme.poses.smoothing import smooth_poses
 from showme.settings import setting
@@ -77,9 +77,9 @@ class DetectionSettings(MaskSettings):
 
     def detection(self) -> dict:
         """The detector's settings alone (the key of its cache; the hand length scales its output after it;
-        ``sleeve_shades`` only when on, so that the caches made before it stay valid)."""
-        return {f.name: getattr(self, f.name) for f in fields(DetectionSettings)
-                if f.name != "hand_length_m" and not (f.name == "sleeve_shades" and not self.sleeve_shades)}
+        ``sleeve_shades`` only when on: :func:`~showme.masks.sleeve_shades_key`)."""
+        return {**{f.name: getattr(self, f.name) for f in fields(DetectionSettings)
+                   if f.name not in ("hand_length_m", "sleeve_shades")}, **sleeve_shades_key(self.sleeve_shades)}
 
 
 def scaled_to_hand_length(dets: dict[str, dict | None], frames: list[str], length_m: float) -> tuple[dict, dict]:
@@ -119,7 +119,7 @@ def detect_sequence(seq: Sequence, conf: DetectionSettings, work_dir: Path | Non
     path = None if work_dir is None else cache_path(work_dir, "detections", key, ".json")
 
     def compute() -> dict[str, dict | None]:
-        masks = MaskSource(seq, conf.masks, conf.sleeve_rgb, conf.sleeve_shades)
+        masks = conf.mask_source(seq)
         out: dict[str, dict | None] = {}
         hand = None if conf.hand == "auto" else conf.hand
         with HandDetector(video=conf.video, hand=hand) as det:

@@ -79,7 +79,7 @@ from showme.errors import ShowmeError
 from showme.poses.base import PoseMethod, register
 from showme.poses.hand import HAND_LENGTH_M
 from showme.poses.depth_odometry import OdometryConfig, depth_odometry, load_odometry, save_odometry
-from showme.masks import MaskSettings, MaskSource
+from showme.masks import MaskSettings, sleeve_shades_key
 from showme.poses.joint_ba import JointBAConfig, Observations, joint_bundle_adjust
 from showme.poses.sfm import VIDEO_SFM, SfmSettings, load_tracks
 from showme.poses.silhouette import SilhouetteConfig, miss_shares, refine_by_coherence
@@ -460,9 +460,9 @@ class Hybrid(PoseMethod):
         c = self.conf
         cfg = OdometryConfig(**c.odometry)
         key = {"seq": seq.seq_id, "frames": seq.frame_ids, "masks": c.masks, "sleeve": c.sleeve_rgb,
-               "odometry": cfg.to_dict(), **({"sleeve_shades": True} if c.sleeve_shades else {})}
+               "odometry": cfg.to_dict(), **sleeve_shades_key(c.sleeve_shades)}
         path = None if work_dir is None else cache_path(work_dir, "odometry", key, ".npz")
-        return cached(path, lambda: depth_odometry(seq, MaskSource(seq, c.masks, c.sleeve_rgb, c.sleeve_shades), cfg), load_odometry,
+        return cached(path, lambda: depth_odometry(seq, c.mask_source(seq), cfg), load_odometry,
                       lambda odo, tmp: save_odometry(tmp, odo), f"{seq.seq_id} odometry cache")
 
     def _place_models(self, models, reference, centres, depth_scales, backbone_free: bool):
@@ -501,7 +501,7 @@ class Hybrid(PoseMethod):
         return placed, used, sims, metric, dropped
 
     def _masks(self, seq: Sequence, frames: list[str]) -> list:
-        src = MaskSource(seq, self.conf.masks, self.conf.sleeve_rgb, self.conf.sleeve_shades)
+        src = self.conf.mask_source(seq)
         return [src(f) for f in frames]
 
     def _silhouette_check(self, seq: Sequence, placed: dict, owner: dict,

@@ -84,7 +84,7 @@ from showme.poses.base import PoseMethod, register
 from showme.poses.model_merge import model_poses
 from showme.poses.features.backends import build as build_backend
 from showme.poses.features.backends import BACKENDS, get_backend
-from showme.masks import MaskSettings, MaskSource
+from showme.masks import MaskSettings, sleeve_shades_key
 from showme.masks.moving import moving_mask
 from showme.settings import setting
 from showme.threads import BackgroundCall
@@ -458,7 +458,7 @@ class StructureFromMotion(PoseMethod):
         img_dir, mask_dir = work / "images", work / "masks"
         img_dir.mkdir(parents=True)
         mask_dir.mkdir()
-        masks = MaskSource(seq, sfm_mask_source(seq, c.masks), c.sleeve_rgb, c.sleeve_shades)
+        masks = c.mask_source(seq, sfm_mask_source(seq, c.masks))
         # SIFT's masks are dilated (its keypoints need the silhouette's edge); a learned backend keeps
         # the keypoints on the hand-object itself: one on the band around it sits on the static background
         dilate_px = c.mask_dilate_px if backend.name == "sift" else 0
@@ -964,7 +964,7 @@ class StructureFromMotion(PoseMethod):
         cache = Path(work_dir or ".") / f"features_{seq.seq_id}"
         key = {"images": {k: getattr(c, k) for k in ("normalise", "clahe_clip", "mask_dilate_px", "static_filter",
                                                      "masks", "sleeve_rgb")}, "mask_source": mask_source,
-               **({"sleeve_shades": True} if c.sleeve_shades else {})}  # off: the keys of before
+               **sleeve_shades_key(c.sleeve_shades)}
         t0 = time.perf_counter()
         feats = extract_features(extractor, img_dir, mask_dir if mask_source != "none" else None, names, cache, key,
                                  c.max_num_features)

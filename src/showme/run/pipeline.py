@@ -238,11 +238,10 @@ def _masks(seq, config: RunConfig, rec: RunRecord, key: str):
     from showme.data.layout import LABEL_OBJECT
     from showme.data.sequence import open_sequence
     from showme.data.writer import SequenceWriter
-    from showme.masks import MaskSource
+    from showme.masks import MaskSource, sleeve_shades_key
 
     own = rec.stage("import").get("kind") == "sequence" and seq.has_masks
-    # sleeve_shades in the key only when on: the runs made before it keep their masks
-    key = stage_key(key, sleeve_rgb=config.sleeve_rgb, own=own, **({"sleeve_shades": True} if config.sleeve_shades else {}))
+    key = stage_key(key, sleeve_rgb=config.sleeve_rgb, own=own, **sleeve_shades_key(config.sleeve_shades))
     if rec.current("masks", key):
         _say(f"2. masks: reusing ({rec.stage('masks')['source']})")
         return seq, key
@@ -356,7 +355,8 @@ def video_method(name: str, registry) -> str:
 def _user_static_filter(conf: dict):
     """The static-pixel filter the user set in the poses settings ``conf`` (``static_filter`` of ``sfm``,
     ``sfm.static_filter`` or ``sfm: {static_filter: ...}`` of a hybrid), else ``None``."""
-    for value in (conf.get("static_filter"), conf.get("sfm.static_filter"), (conf.get("sfm") or {}).get("static_filter")):
+    spellings = (conf.get("static_filter"), conf.get("sfm.static_filter"), (conf.get("sfm") or {}).get("static_filter"))
+    for value in spellings:
         if value is not None:
             return value
     return None
