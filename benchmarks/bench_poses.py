@@ -41,16 +41,15 @@ def variant(text: str) -> tuple[str, dict]:
 
 
 def person_hand_length(seq) -> float:
-    """The sequence's GT hand length in metres (wrist to the middle fingertip along the finger, median over
-    every 30th frame's GT keypoints)."""
+    """The sequence's GT hand length in metres (:func:`showme.evaluate.hand.gt_hand_length`)."""
     from showme.errors import ShowmeError
-    from showme.poses.hand import hand_length
+    from showme.evaluate.hand import gt_hand_length
 
-    joints = seq.gt_joints()
-    if not joints:
+    length = gt_hand_length(seq.gt_joints())
+    if length is None:
         raise ShowmeError(f"{seq.seq_id} has no GT hand keypoints", None,
                           "hand_length_m=person needs a synthetic sequence (or one with GT joints)")
-    return float(np.median([hand_length(joints[f]) for f in sorted(joints)[::30]]))
+    return length
 
 
 def main() -> None:

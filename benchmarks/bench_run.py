@@ -9,7 +9,8 @@ sequence's camera instead; --set METHOD.KEY=VALUE passes settings as `showme run
 --sleeve-shades for masks without the sleeve's shades). Prints the
 rotation error of the poses against the sequence's GT (after a similarity alignment) too, and, with metric
 poses, the mesh scored again with ICP's scale free (the shape apart from the scale the hand gave;
---set hybrid.hand_length_m=L gives the person's hand length, as a user who measured it would).
+--hand-length-cm CM gives a hand length as `showme run --hand-length-cm` does, and --hand-length-cm person
+the person's, from the sequence's GT keypoints, as a user who measured it would).
 
 With --focal-scale F the synthetic camera's focal length is F times the release camera's (the object held
 F times farther away), for a camera far from the default intrinsics.
@@ -52,6 +53,8 @@ def main() -> None:
                     help="setting METHOD.KEY=VALUE of showme run (repeatable)")
     ap.add_argument("--sleeve-shades", action="store_true",
                     help="showme run --sleeve-shades: the masks drop the sleeve's shades too")
+    ap.add_argument("--hand-length-cm", default=None,
+                    help="showme run --hand-length-cm: a length in cm, or 'person' for the GT hand's")
     ap.add_argument("--focal-scale", type=float, default=1.0,
                     help="the synthetic camera's focal length over the release camera's (showme synth --focal-scale)")
     ap.add_argument("--reuse-from", type=Path, default=None,
@@ -71,7 +74,13 @@ def main() -> None:
         vw.release()
         print(f"generated {args.frames} frames and encoded {video} in {time.time() - t0:.0f} s")
     seq = open_sequence(next(p for p in (base / "data").iterdir() if p.is_dir()))
+    hand_cm = None
+    if args.hand_length_cm is not None:
+        from showme.evaluate.hand import gt_hand_length
+
+        hand_cm = 100 * gt_hand_length(seq.gt_joints()) if args.hand_length_cm == "person" else float(args.hand_length_cm)
     tag = "".join(c if c.isalnum() else "_" for c in "_".join(args.settings))[:40] + ("_shades" if args.sleeve_shades else "")
+    tag += "" if hand_cm is None else f"_hand{hand_cm:.1f}cm"
     out = base / f"out_{args.recon}{'_K' if args.true_intrinsics else ''}{'_' + tag if tag else ''}"
     if args.reuse_from is not None and args.reuse_from.resolve() == out.resolve():
         raise SystemExit(f"--reuse-from {args.reuse_from} is this run's own folder, which a run starts by removing: "
@@ -86,6 +95,8 @@ def main() -> None:
         cmd += ["--set", item]
     if args.sleeve_shades:
         cmd += ["--sleeve-shades"]
+    if hand_cm is not None:
+        cmd += ["--hand-length-cm", repr(hand_cm)]
     if args.true_intrinsics:
         K = seq.intrinsics()
         cmd += ["--fx", str(K.fx), "--fy", str(K.fy), "--cx", str(K.cx), "--cy", str(K.cy)]
@@ -119,14 +130,13 @@ def main() -> None:
                 r = evaluate_reconstruction(out / mesh, seq.ho_mesh(), ReconEvalConfig(
                     align="icp", icp_scale=True, pred_units="m"))
                 factor = float(np.cbrt(np.linalg.det(np.asarray(r["alignment"]["matrix"])[:3, :3])))
-                from showme.poses.hand import hand_length
+                from showme.evaluate.hand import gt_hand_length
 
-                joints = seq.gt_joints()
-                person = float(np.median([hand_length(joints[f]) for f in sorted(joints)[::30]]))
+                person = gt_hand_length(seq.gt_joints())
                 print(f"   {mesh:15s} F@5mm {r['fscore_5mm']:.1f}%, F@2mm {r['fscore_2mm']:.1f}% with ICP's scale "
                       f"too, which scales the mesh by {factor:.3f} (the poses' "
                       f"{rec['stages']['poses'].get('scale', 'scale')}; the person's hand is {100 * person:.1f} cm: "
-                      f"--set hybrid.hand_length_m={person:.3f} gives it)")
+                      f"--hand-length-cm {100 * person:.1f} gives it)")
 
 
 def pose_rotation_error(out: Path, seq, metric: bool, name: str = "poses.json") -> float:

@@ -661,6 +661,9 @@ def run_cmd(input_path: Path = typer.Argument(..., metavar="INPUT", help="A vide
             sleeve_shades: bool = typer.Option(False, help="The masks also drop the sleeve's shades (its "
                                                "chromaticity at 0.3-1.6 times its brightness): cleaner masks, "
                                                "measured slower and no better on a video (docs/benchmarks.md)."),
+            hand_length_cm: Optional[float] = typer.Option(
+                None, help="Your hand's length in cm (the wrist crease to the tip of the middle finger, the hand "
+                "flat): the mesh's metric size comes from it (default: an adult's mean, 18.3 cm, +-7%)."),
             frames: int = typer.Option(1, help="Keep every N-th frame of the input."),
             max_size: int = typer.Option(640, help="Resize so that the longest side is at most this (0: keep)."),
             max_frames: int = typer.Option(300, help="At most this many frames, evenly spread (0: all)."),
@@ -687,6 +690,7 @@ def run_cmd(input_path: Path = typer.Argument(..., metavar="INPUT", help="A vide
     conf = _parse_method_settings(setting, [poses, recon, "decompose"])
     cfg = RunConfig(poses=poses, recon=recon, preview=preview, intrinsics=intr, sleeve_rgb=_parse_rgb(sleeve_color),
                     sleeve_shades=sleeve_shades, step=frames, max_size=max_size, max_frames=max_frames,
+                    hand_length_m=None if hand_length_cm is None else hand_length_cm / 100.0,
                     recon_conf=conf.get(recon, {}),
                     poses_conf=conf.get(poses, {}), decompose=decompose, decompose_conf=conf.get("decompose", {}))
     run_pipeline(input_path, out, cfg)

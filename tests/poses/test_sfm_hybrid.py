@@ -104,18 +104,21 @@ def test_hybrid_rgb_only_gives_every_frame_a_metric_pose(sfm_result, hand_seq):
     assert res["rel_pose_quality"]["10cm_20deg"] >= hand["rel_pose_quality"]["10cm_20deg"]
     assert res["rel_pose_quality"]["5cm_10deg"] > 60.0
     # with depth=off no depth is used, the scale neither: it comes from the hand, an adult's mean hand
-    # length, with that prior's uncertainty and the placement's
+    # length, with that prior's uncertainty, the hand's own measurement's and the placement's
     pf_h = pf
     sc = pf_h.info["scale"]
     assert sc["source"].startswith("the hand (an adult's mean hand length, 18.3 cm)")
-    assert sc["rel_std_hand_size"] == 0.07 and sc["rel_std_fit"] is not None
-    assert sc["rel_std"] == pytest.approx(np.hypot(0.07, sc["rel_std_fit"]))
+    assert sc["rel_std_hand_size"] == 0.07 and sc["rel_std_measure"] == 0.07 and sc["rel_std_fit"] is not None
+    assert sc["rel_std"] == pytest.approx(np.sqrt(0.07 ** 2 + 0.07 ** 2 + sc["rel_std_fit"] ** 2))
     assert sc["hand_scale"]["factor"] == pytest.approx(0.183 / sc["hand_scale"]["detector_length_m"])
     # the scale follows the hand length: a given 20-cm hand, 20/18.3 times the model's scale
     pf_20, _ = estimate_poses(hand_seq, "hybrid", sfm_path.with_name("poses_hybrid_hand_20.json"),
                               {"depth": "off", "hand_length_m": 0.20})
     ratio = pf_20.info["models_used"][0]["scale"] / pf_h.info["models_used"][0]["scale"]
     assert ratio == pytest.approx(0.20 / 0.183, rel=0.02) and pf_20.info["scale"]["rel_std_hand_size"] == 0.0
+    # a given length leaves the measurement's error: never below the detector's 7%
+    sc_20 = pf_20.info["scale"]
+    assert sc_20["rel_std"] == pytest.approx(np.hypot(0.07, sc_20["rel_std_fit"])) and sc_20["rel_std"] >= 0.07
     # scale_from=depth takes the sensor depth's even without the odometry: within 8% of the scale that
     # aligns the SfM model to GT (itself fitted on the camera centres of a short, noisy track)
     pf_d, _ = estimate_poses(hand_seq, "hybrid", sfm_path.with_name("poses_hybrid_rgb_depth_scale.json"),

@@ -133,6 +133,13 @@ def test_stage_sentences_and_verdict_say_what_happened():
     v = verdict(rec, info, {"median_iou": 0.6, "min_iou": 0.4, "frames": 24})
     assert v.startswith("58 of 60 frames posed by hybrid-video. Mesh by vh: 1,234 faces, in metres.")
     assert "without depth" in v and "poorly (median IoU 0.60 over 24 frames" in v
+    # a size resting on an adult's mean hand says so, and how to measure it; a given length does not
+    rec["stages"]["poses"] = {**poses, "scale_rel_std": 0.07, "scale_from_prior": True}
+    assert "(its size within about +-7%, one standard deviation, from an adult's mean hand: give yours with " \
+           "--hand-length-cm)" in verdict(rec, info, None)
+    rec["stages"]["poses"] = {**poses, "scale_rel_std": 0.02, "scale_from_prior": False}
+    v = verdict(rec, info, None)
+    assert "within about +-2%, one standard deviation)" in v and "--hand-length-cm" not in v
 
 
 def test_page_renders_the_3d_view_in_a_headless_browser(full_seq, tmp_path):

@@ -10,6 +10,7 @@ import pytest
 from typer.testing import CliRunner
 
 from showme.cli import app
+from showme.errors import ShowmeError
 from showme.run.pipeline import EXIT_NO_HAND, EXIT_STATIC, RunConfig, run_pipeline
 
 runner = CliRunner()
@@ -50,10 +51,9 @@ def _hand_length(seq) -> float:
     """The person's hand length (m, from the GT keypoints), given to the runs as a user who measured it would:
     the mesh's metric scale otherwise comes from an adult's mean hand (18.3 cm +- 7%), and at F@5mm that
     prior's error, not the intrinsics, would decide the comparison below (this video's hand is smaller)."""
-    from showme.poses.hand import hand_length
+    from showme.evaluate.hand import gt_hand_length
 
-    joints = seq.gt_joints()
-    return round(float(np.median([hand_length(joints[f]) for f in sorted(joints)[::10]])), 4)
+    return round(gt_hand_length(seq.gt_joints(), every=10), 4)
 
 
 def _fscore(out, seq, free_scale: bool = False) -> float:
@@ -133,10 +133,12 @@ def test_true_intrinsics_give_better_poses(video, default_run, tmp_path):
     out = tmp_path / "out"
     r = runner.invoke(app, ["run", str(path), "--out", str(out), "--recon", "vh", "--no-preview",
                             "--fx", str(K.fx), "--fy", str(K.fy), "--cx", str(K.cx), "--cy", str(K.cy),
-                            "--set", f"hybrid.hand_length_m={_hand_length(seq)}"])
+                            "--hand-length-cm", str(100 * _hand_length(seq))])
     assert r.exit_code == 0, r.output
     rec = json.loads((out / "run.json").read_text())
     assert rec["stages"]["intrinsics"]["source"] == "given"
+    assert rec["config"]["hand_length_m"] == pytest.approx(_hand_length(seq))
+    assert rec["stages"]["poses"]["scale_from_prior"] is False and "hand length given" in rec["stages"]["poses"]["scale"]
     assert rec["stages"]["intrinsics"]["fx"] == pytest.approx(K.fx)
     f, rot = _fscore(out, seq), _rotation_error(out, seq)
     f0, rot0 = default_run[2], default_run[3]
@@ -249,3 +251,44 @@ def test_the_poses_stage_reuses_the_intrinsics_stages_sfm_only_when_its_focal_le
     kept.unlink()
     rec.data["stages"]["intrinsics"] = {"status": "done", "sfm_file": str(kept)}
     assert _reused_sfm("hybrid-video", {}, rec) == {}
+
+
+def test_a_hand_length_given_reaches_the_poses_and_a_wrong_one_is_refused(tmp_path, monkeypatch, capsys):
+    from showme.data.poses_file import PosesFile
+    from showme.run import pipeline
+    from showme.run.pipeline import RunRecord, _poses, check_hand_length
+
+    check_hand_length(None, "sfm-video")
+    check_hand_length(0.185, "hybrid-video")
+    check_hand_length(0.185, "hand-fixed")
+    for wrong, words in ((18.5, "1850 cm is not a person's"), (0.0019, "0.19 cm is not a person's")):
+        with pytest.raises(ShowmeError, match=words):
+            check_hand_length(wrong, "hybrid-video")
+    with pytest.raises(ShowmeError, match="takes no metric scale from the hand"):
+        check_hand_length(0.185, "sfm-video")
+    # from the command line: refused before anything is imported (metres given where centimetres are asked)
+    r = runner.invoke(app, ["run", str(tmp_path / "any.mp4"), "--out", str(tmp_path / "out"), "--hand-length-cm",
+                            "0.185"])
+    assert r.exit_code == 2 and "is not a person's" in r.output and "--hand-length-cm 18.5" in r.output
+    assert not (tmp_path / "out" / "sequence").exists()
+
+    seen = []
+
+    def estimate(seq, method, path, conf, force):
+        seen.append(dict(conf))
+        given = conf.get("hand_length_m") is not None
+        scale = {"source": "the hand", "rel_std": 0.02 if given else 0.07,
+                 "hand_scale": {"rel_std": 0.0 if given else 0.07}}
+        return PosesFile("s", method, {"0": np.eye(4)}, True, info={"scale": scale}), path
+
+    monkeypatch.setattr("showme.poses.run.estimate_poses", estimate)
+    for length, prior in ((0.195, False), (None, True)):
+        rec = RunRecord(tmp_path / str(length), RunConfig(hand_length_m=length))
+        _poses(None, tmp_path, RunConfig(hand_length_m=length), rec, "k", "hybrid-video")
+        assert seen[-1].get("hand_length_m") == length
+        assert rec.stage("poses")["scale_from_prior"] is prior
+        assert ("give --hand-length-cm" in capsys.readouterr().out) is prior
+    # a length the user set for the method itself wins over the run's
+    _poses(None, tmp_path, RunConfig(hand_length_m=0.195, poses_conf={"hand_length_m": 0.17}), rec, "k", "hybrid-video")
+    assert seen[-1]["hand_length_m"] == 0.17
+    assert pipeline.HAND_LENGTH_RANGE_M[0] < 0.15 and pipeline.HAND_LENGTH_RANGE_M[1] > 0.22

@@ -9,6 +9,26 @@ from showme.geometry.procrustes import umeyama
 PCK_THRESHOLDS_MM = tuple(range(1, 101))
 
 
+#: the 21 keypoints along the middle finger's ray (wrist, its base, its joints, its tip; MediaPipe's order)
+MIDDLE_RAY = (0, 9, 10, 11, 12)
+
+
+def hand_length(keypoints: np.ndarray) -> float:
+    """The hand length (metres) of 21 3-D keypoints (``21x3``): summed along the middle finger's ray, so
+    that a bent finger measures as a straight one."""
+    k = np.asarray(keypoints, float)[list(MIDDLE_RAY)]
+    return float(np.linalg.norm(np.diff(k, axis=0), axis=1).sum())
+
+
+def gt_hand_length(joints: dict[str, np.ndarray], every: int = 30) -> float | None:
+    """The person's hand length (metres, :func:`hand_length`) from GT keypoints (frame id -> ``21x3``): the
+    median over every ``every``-th frame (sorted by id); ``None`` without keypoints. The one number an RGB
+    video cannot show, which a user who measured their hand gives as ``hand_length_m``."""
+    if not joints:
+        return None
+    return float(np.median([hand_length(joints[f]) for f in sorted(joints)[::every]]))
+
+
 def root_aligned_errors(pred: np.ndarray, gt: np.ndarray) -> np.ndarray:
     """Per-joint errors (``...x21``, input units) after moving both wrists (joint 0) to the origin."""
     return np.linalg.norm((pred - pred[..., :1, :]) - (gt - gt[..., :1, :]), axis=-1)

@@ -30,6 +30,7 @@ import numpy as np
 from showme.data.joints_file import JointsFile
 from showme.data.poses_file import PosesFile
 from showme.data.sequence import Sequence
+from showme.evaluate.hand import hand_length
 from showme.geometry.pnp import solve_pnp
 from showme.geometry.procrustes import umeyama
 from showme.geometry.transforms import make_transform, transform_points
@@ -48,15 +49,14 @@ HAND_LENGTH_M = 0.183
 #: the relative standard deviation of an adult's hand length about :data:`HAND_LENGTH_M` (men and women
 #: together): the uncertainty of any metric scale taken from a hand of unknown size
 HAND_LENGTH_REL_STD = 0.07
-#: MediaPipe's keypoints along the middle finger's ray (wrist, its base, its joints, its tip)
-MIDDLE_RAY = (0, 9, 10, 11, 12)
-
-
-def hand_length(keypoints: np.ndarray) -> float:
-    """The hand length (metres) of 21 3-D keypoints (``21x3``): summed along the middle finger's ray, so
-    that a bent finger measures as a straight one."""
-    k = np.asarray(keypoints, float)[list(MIDDLE_RAY)]
-    return float(np.linalg.norm(np.diff(k, axis=0), axis=1).sum())
+#: the relative error (one standard deviation) of the hand's own measurement of a model's metric scale, with
+#: the person's true hand length given: the detector's keypoints, scaled to that length, placed against the
+#: model (``hybrid``'s placement). Its keypoint proportions, not the person's, set the depth it finds: over
+#: the 11 bench sequences whose SfM model is right, the root mean square of the log error is 0.060 with the
+#: sequences' own masks and 0.072 with the background model's (``benchmarks/bench_scale.py --hybrid
+#: poses_hybrid-rgb_hand_length_m-person.json``, docs/benchmarks.md, 2026-12-24), whatever the placement's
+#: own spread says (0.02-0.2)
+HAND_MEASURE_REL_STD = 0.07
 
 
 @dataclass(frozen=True)

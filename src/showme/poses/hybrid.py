@@ -77,7 +77,7 @@ from showme.reuse import cache_path, cached
 from showme.log import logger
 from showme.errors import ShowmeError
 from showme.poses.base import PoseMethod, register
-from showme.poses.hand import HAND_LENGTH_M
+from showme.poses.hand import HAND_LENGTH_M, HAND_MEASURE_REL_STD
 from showme.poses.depth_odometry import OdometryConfig, depth_odometry, load_odometry, save_odometry
 from showme.masks import MaskSettings, sleeve_shades_key
 from showme.poses.joint_ba import JointBAConfig, Observations, joint_bundle_adjust
@@ -433,7 +433,8 @@ class Hybrid(PoseMethod):
         """Where the poses' metric scale comes from and its estimated relative error (one standard
         deviation): the sensor depth; or the hand, whose size is a prior (``hand_length_m``: an adult's
         mean, :data:`showme.poses.hand.HAND_LENGTH_REL_STD`, unless the user gave the length) combined with
-        the spread of the backbone's placement (:func:`depth_ratio_spread`)."""
+        the error of the hand's own measurement (:data:`showme.poses.hand.HAND_MEASURE_REL_STD`) and the
+        spread of the backbone's placement (:func:`depth_ratio_spread`)."""
         if odo is not None:
             return {"source": "sensor depth (the RGB-D odometry)", "rel_std": None}
         if not metric:
@@ -447,11 +448,12 @@ class Hybrid(PoseMethod):
         if k is not None:
             frames = [f for f in models[k] if reference.get(f) is not None]
             fit = depth_ratio_spread(models[k], reference, centres[k], frames)
-        parts = [v for v in (prior, fit) if v is not None]
+        parts = [v for v in (prior, HAND_MEASURE_REL_STD, fit) if v is not None]
         return {"source": f"the hand ({hand_scale.get('source', 'the detector')}, "
                           f"{100 * (hand_scale.get('length_m') or 0):.1f} cm)" if hand_scale else "the hand",
                 "rel_std": float(np.sqrt(sum(v * v for v in parts))) if parts else None,
-                "rel_std_hand_size": prior, "rel_std_fit": fit, "hand_scale": hand_scale or None,
+                "rel_std_hand_size": prior, "rel_std_measure": HAND_MEASURE_REL_STD, "rel_std_fit": fit,
+                "hand_scale": hand_scale or None,
                 "model": k}
 
     def _odometry(self, seq: Sequence, work_dir):

@@ -118,7 +118,9 @@ def verdict(record: dict, poses_info: dict, agreement: dict | None) -> str:
         err = poses.get("scale_rel_std")
         out.append(f"Mesh by {mesh.get('method')}: {mesh.get('faces', 0):,} faces, "
                    f"{'in metres' if mesh.get('units') == 'm' else 'in arbitrary units (no metric scale)'}"
-                   + (f" (its size within about +-{100 * err:.0f}%, one standard deviation)"
+                   + (f" (its size within about +-{100 * err:.0f}%, one standard deviation"
+                      + (", from an adult's mean hand: give yours with --hand-length-cm"
+                         if poses.get("scale_from_prior") else "") + ")"
                       if err and mesh.get('units') == 'm' else "") + ".")
     else:
         out.append("No mesh: the mesh stage did not finish (see the stages below).")

@@ -59,6 +59,7 @@ class RunConfig:
     step: int = 1
     max_size: int = 640
     max_frames: int = 300  # a longer video is subsampled evenly to this many frames (0: keep all)
+    hand_length_m: float | None = None  # the person's hand length (metres): the poses' metric scale (None: a prior)
     blur_ratio: float = 0.35
     recon_conf: dict = field(default_factory=dict)
     poses_conf: dict = field(default_factory=dict)
@@ -151,6 +152,7 @@ def run_pipeline(input_path: str | Path, out: str | Path, config: RunConfig | No
 
     config = config or RunConfig()
     poses_method, recon_method = video_method(config.poses, POSES), video_method(config.recon, RECON)
+    check_hand_length(config.hand_length_m, poses_method)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     rec = RunRecord(out, config)
@@ -377,6 +379,34 @@ def _sfm_settings(method: str, conf: dict, estimated_masks: bool) -> dict:
     return conf
 
 
+#: the hand lengths (wrist crease to the middle fingertip, metres) a person's can be: children's from
+#: about 12 cm, the largest adults' under 23 cm; outside this band a value is taken for a wrong unit
+HAND_LENGTH_RANGE_M = (0.10, 0.30)
+
+
+def check_hand_length(length_m: float | None, method: str) -> None:
+    """A clear error when ``length_m`` (``RunConfig.hand_length_m``) is not a hand length in metres, or when the
+    stage-1 ``method`` takes no scale from the hand (a ``hand_length_m`` setting)."""
+    if length_m is None:
+        return
+    from showme.poses.base import REGISTRY
+
+    lo, hi = HAND_LENGTH_RANGE_M
+    if not lo <= length_m <= hi:
+        raise ShowmeError(f"a hand length of {100 * length_m:g} cm is not a person's", None,
+                          f"give it in centimetres, {100 * lo:.0f}-{100 * hi:.0f} (the wrist crease to the tip of "
+                          "the middle finger, the hand flat), e.g. --hand-length-cm 18.5")
+    if "hand_length_m" not in REGISTRY.resolve(method)[0].defaults():
+        raise ShowmeError(f"stage 1 '{method}' takes no metric scale from the hand, so a hand length does nothing",
+                          None, "leave out --hand-length-cm, or use --poses hybrid (the default) or a hand method")
+
+
+def scale_from_prior(pf) -> bool:
+    """The poses' metric scale rests on the hand-length prior (an adult's mean), not a given length."""
+    sc = pf.info.get("scale") or {}
+    return bool(pf.metric_scale and ((sc.get("hand_scale") or {}).get("rel_std") or 0) > 0)
+
+
 def scale_words(pf) -> str:
     """The poses' scale in words: where a metric scale comes from and its estimated error (``info.scale``)."""
     if not pf.metric_scale:
@@ -408,6 +438,8 @@ def _poses(seq, out: Path, config: RunConfig, rec: RunRecord, key: str, method: 
     conf = _sfm_settings(method, dict(config.poses_conf), _estimated_masks(rec))
     if config.sleeve_rgb is not None and "sleeve_rgb" not in conf:
         conf["sleeve_rgb"] = config.sleeve_rgb
+    if config.hand_length_m is not None and "hand_length_m" not in conf:
+        conf["hand_length_m"] = config.hand_length_m
     conf = _reused_sfm(method, conf, rec)
     key = stage_key(key, method=method, conf=conf, settings=method_settings("poses", method, conf))
     fresh = not rec.current("poses", key)
@@ -420,10 +452,13 @@ def _poses(seq, out: Path, config: RunConfig, rec: RunRecord, key: str, method: 
     if n == 0:
         raise ShowmeError(f"stage 1 ({method}) placed no frame", path,
                           "check the masks in masks/ and that the hand is visible; try --poses sfm or hand-fixed")
-    scale = scale_words(pf)
+    scale, prior = scale_words(pf), scale_from_prior(pf)
     _say(f"   {n}/{len(pf.poses)} frames posed, {scale}")
+    if prior:
+        _say("   (the size rests on an adult's mean hand: measure yours, the wrist crease to the tip of the middle "
+             "finger, and give --hand-length-cm)")
     rec.done("poses", key=key, method=method, posed=n, frames=len(pf.poses), metric_scale=pf.metric_scale,
-             scale=scale, scale_rel_std=(pf.info.get("scale") or {}).get("rel_std"),
+             scale=scale, scale_rel_std=(pf.info.get("scale") or {}).get("rel_std"), scale_from_prior=prior,
              file=str(path), seconds=round(time.time() - t0, 2) if fresh else rec.stage("poses").get("seconds"))
     return path, key
 
