@@ -42,6 +42,7 @@ def main() -> None:
     import numpy as np
 
     from showme.data import open_sequence
+    from showme.evaluate.hand import gt_hand_length
     from showme.evaluate.recon import ReconEvalConfig, evaluate_reconstruction
     from showme.synth.generate import HAND_SHAPES, SequenceSpec, SynthConfig, generate_dataset
 
@@ -76,8 +77,6 @@ def main() -> None:
     seq = open_sequence(next(p for p in (base / "data").iterdir() if p.is_dir()))
     hand_cm = None
     if args.hand_length_cm is not None:
-        from showme.evaluate.hand import gt_hand_length
-
         hand_cm = 100 * gt_hand_length(seq.gt_joints()) if args.hand_length_cm == "person" else float(args.hand_length_cm)
     tag = "".join(c if c.isalnum() else "_" for c in "_".join(args.settings))[:40] + ("_shades" if args.sleeve_shades else "")
     tag += "" if hand_cm is None else f"_hand{hand_cm:.1f}cm"
@@ -130,8 +129,6 @@ def main() -> None:
                 r = evaluate_reconstruction(out / mesh, seq.ho_mesh(), ReconEvalConfig(
                     align="icp", icp_scale=True, pred_units="m"))
                 factor = float(np.cbrt(np.linalg.det(np.asarray(r["alignment"]["matrix"])[:3, :3])))
-                from showme.evaluate.hand import gt_hand_length
-
                 person = gt_hand_length(seq.gt_joints())
                 print(f"   {mesh:15s} F@5mm {r['fscore_5mm']:.1f}%, F@2mm {r['fscore_2mm']:.1f}% with ICP's scale "
                       f"too, which scales the mesh by {factor:.3f} (the poses' "

@@ -288,6 +288,12 @@ def test_a_hand_length_given_reaches_the_poses_and_a_wrong_one_is_refused(tmp_pa
         assert seen[-1].get("hand_length_m") == length
         assert rec.stage("poses")["scale_from_prior"] is prior
         assert ("give --hand-length-cm" in capsys.readouterr().out) is prior
+    # the hand methods keep their scaling in info itself
+    from showme.run.pipeline import scale_from_prior
+
+    assert scale_from_prior(PosesFile("s", "hand-fixed", {}, True, info={"hand_scale": {"rel_std": 0.07}}))
+    assert not scale_from_prior(PosesFile("s", "hand-fixed", {}, True, info={"hand_scale": {"rel_std": 0.0}}))
+    assert not scale_from_prior(PosesFile("s", "sfm", {}, False, info={}))
     # a length the user set for the method itself wins over the run's
     _poses(None, tmp_path, RunConfig(hand_length_m=0.195, poses_conf={"hand_length_m": 0.17}), rec, "k", "hybrid-video")
     assert seen[-1]["hand_length_m"] == 0.17

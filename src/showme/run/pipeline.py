@@ -402,9 +402,11 @@ def check_hand_length(length_m: float | None, method: str) -> None:
 
 
 def scale_from_prior(pf) -> bool:
-    """The poses' metric scale rests on the hand-length prior (an adult's mean), not a given length."""
-    sc = pf.info.get("scale") or {}
-    return bool(pf.metric_scale and ((sc.get("hand_scale") or {}).get("rel_std") or 0) > 0)
+    """The poses' metric scale rests on the hand-length prior (an adult's mean), not a given length: the hand's
+    scaling (``hand_scale``, under ``info.scale`` for ``hybrid``, in ``info`` for the hand methods) has the
+    prior's error."""
+    hand_scale = (pf.info.get("scale") or {}).get("hand_scale") or pf.info.get("hand_scale") or {}
+    return bool(pf.metric_scale and (hand_scale.get("rel_std") or 0) > 0)
 
 
 def scale_words(pf) -> str:
