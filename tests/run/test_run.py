@@ -148,7 +148,8 @@ def test_true_intrinsics_give_better_poses(video, default_run, tmp_path):
     # `pytest tests/run -m slow -s` (2026-12-24, the hand's length given): rotation error 1.5 against 6.2 deg,
     # F@5mm with ICP's scale 53.8 against 52.1%; the metric F@5mm 36.6 against 48.5%: the hand's scale, 15%
     # and 10% too large (its reported error +-11-12%), decides that one, and before the hand-length prior the
-    # two errors cancelled (57.2-58.4 against 47.9-49.9% in four earlier runs)
+    # two errors cancelled (57.2-58.4 against 47.9-49.9% in four earlier runs); through --hand-length-cm
+    # (2026-12-24, f217ab6): 2.4 against 6.0 deg, 54.9 against 54.1% with ICP's scale, 32.7 against 53.6% metric
     assert rot < rot0 and shape > 30 and f > 30
 
 
