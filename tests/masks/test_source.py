@@ -62,3 +62,17 @@ def test_the_sleeve_shades_setting_reaches_the_background_model_and_takes_sleeve
         kept.append((b & g).sum() / max(1, (a & g).sum()))
     assert max(fewer) > 0 and min(fewer) >= 0
     assert min(kept) > 0.97
+
+
+def test_a_method_run_inside_another_takes_every_mask_setting():
+    from showme.decompose import DecomposeSettings
+    from showme.poses.hand import DetectionSettings
+    from showme.poses.hybrid import HybridSettings
+    from showme.poses.sfm import SfmSettings
+
+    for cls in (HybridSettings, SfmSettings, DecomposeSettings):
+        conf = cls.from_dict({"masks": "background", "sleeve_rgb": [30, 160, 60], "sleeve_shades": True})
+        inner = DetectionSettings.from_dict(conf.mask_settings())
+        assert (inner.masks, inner.sleeve_rgb, inner.sleeve_shades) == ("background", [30, 160, 60], True), cls
+    # off, the detections' cache key is the one made before the setting existed
+    assert "sleeve_shades" not in DetectionSettings.from_dict(DecomposeSettings().mask_settings()).detection()

@@ -98,8 +98,7 @@ def frame_keypoints(seq: Sequence, poses: dict, conf: DecomposeSettings, work_di
 
     # the detector takes any hand (its own handedness labels are those of a mirrored view): the cache of
     # the pose methods' detections is shared
-    dets = detect_sequence(seq, DetectionSettings.from_dict({"masks": conf.masks, "sleeve_rgb": conf.sleeve_rgb}),
-                           work_dir)
+    dets = detect_sequence(seq, DetectionSettings.from_dict(conf.mask_settings()), work_dir)
     frames = [f for f in seq.frame_ids if poses.get(f) is not None and dets.get(f) is not None]
     uv = np.stack([dets[f]["px"] for f in frames]) if frames else np.zeros((0, 21, 2))
     T = np.stack([np.asarray(poses[f], float) for f in frames]) if frames else np.zeros((0, 4, 4))

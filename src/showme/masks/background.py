@@ -6,9 +6,9 @@ A pixel is foreground when its colour is far from the background, minus the slee
 sleeve colour, given or estimated as the dominant colour of the foreground where it meets the image
 border; with ``sleeve_chroma_tol`` over 0, also pixels of a coloured sleeve's chromaticity in its shades:
 :func:`sleeve_like`, off by default: the methods' ``sleeve_shades`` setting; see :class:`BackgroundModel`),
-cleaned by a morphological opening, keeping the largest connected component; then refined per frame by GrabCut around it (the difference
-mask as probable foreground, its eroded core as sure foreground, a band around it as probable
-background, the rest as sure background).
+cleaned by a morphological opening, keeping the largest connected component; then refined per frame by
+GrabCut around it (the difference mask as probable foreground, its eroded core as sure foreground, a band
+around it as probable background, the rest as sure background).
 """
 
 from __future__ import annotations

@@ -7,7 +7,7 @@ says yes for the sequence.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Literal, get_args
 
 import numpy as np
@@ -37,6 +37,11 @@ class MaskSettings(Settings):
     sleeve_shades: bool = setting(False, "the background model's masks also drop the sleeve's shades (its "
                                          "chromaticity at 0.3-1.6 times its brightness; off: the RGB distance "
                                          "to its colour alone)")
+
+    def mask_settings(self) -> dict:
+        """These settings' mask part (every field of :class:`MaskSettings`), as a method run inside another
+        one (the hand inside ``hybrid`` or ``sfm``, the detector inside ``decompose``) takes it."""
+        return {f.name: getattr(self, f.name) for f in fields(MaskSettings)}
 
     def mask_source(self, seq: Sequence, source: str | None = None) -> "MaskSource":
         """The masks these settings give on ``seq`` (from ``source`` instead of ``masks`` when given)."""

@@ -317,7 +317,7 @@ class Hybrid(PoseMethod):
 
     def estimate(self, seq: Sequence, work_dir=None) -> PosesFile:
         c = self.conf
-        common = {"masks": c.masks, "sleeve_rgb": c.sleeve_rgb, "sleeve_shades": c.sleeve_shades}
+        common = c.mask_settings()
         hand_conf = {**common, "hand": c.hand, "hand_length_m": c.hand_length_m}
         from showme.poses.run import estimate_poses
 

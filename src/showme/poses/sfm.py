@@ -809,8 +809,7 @@ class StructureFromMotion(PoseMethod):
         c = self.conf
         hand_file = None if work_dir is None else Path(work_dir) / "poses_hand-fixed.json"
         return estimate_poses(seq, "hand-fixed", hand_file,
-                              {"masks": c.masks, "sleeve_rgb": c.sleeve_rgb, "sleeve_shades": c.sleeve_shades,
-                               "hand": c.hand})[0]
+                              {**c.mask_settings(), "hand": c.hand})[0]
 
     def _start_hand_rotations(self, seq: Sequence, work_dir) -> None:
         """Start :meth:`_hand_rotations`' detection on a thread of its own (:class:`BackgroundCall`) when the

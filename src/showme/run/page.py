@@ -115,13 +115,13 @@ def verdict(record: dict, poses_info: dict, agreement: dict | None) -> str:
         out.append(f"{'All' if n == total else n} {'' if n == total else 'of '}{total} frames posed"
                    f" by {poses.get('method')}.")
     if mesh.get("status") == "done":
-        err = poses.get("scale_rel_std")
+        err, metres = poses.get("scale_rel_std"), mesh.get("units") == "m"
+        size = ""
+        if err and metres:
+            prior = ", from an adult's mean hand: give yours with --hand-length-cm" if poses.get("scale_from_prior") else ""
+            size = f" (its size within about +-{100 * err:.0f}%, one standard deviation{prior})"
         out.append(f"Mesh by {mesh.get('method')}: {mesh.get('faces', 0):,} faces, "
-                   f"{'in metres' if mesh.get('units') == 'm' else 'in arbitrary units (no metric scale)'}"
-                   + (f" (its size within about +-{100 * err:.0f}%, one standard deviation"
-                      + (", from an adult's mean hand: give yours with --hand-length-cm"
-                         if poses.get("scale_from_prior") else "") + ")"
-                      if err and mesh.get('units') == 'm' else "") + ".")
+                   f"{'in metres' if metres else 'in arbitrary units (no metric scale)'}{size}.")
     else:
         out.append("No mesh: the mesh stage did not finish (see the stages below).")
     quality = ROUTE_QUALITY.get(poses_info.get("backbone", ""))

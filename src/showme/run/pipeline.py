@@ -288,7 +288,8 @@ def _intrinsics(seq, out: Path, config: RunConfig, rec: RunRecord, key: str):
     # the static-pixel filter the user set for the poses' SfM is the focal-length run's too (in the key only
     # when set: the runs made before it keep their intrinsics)
     static = _user_static_filter(config.poses_conf)
-    key = stage_key(key, intrinsics=config.intrinsics, own=own, **({} if static is None else {"static_filter": static}))
+    user_sfm = {} if static is None else {"static_filter": static}
+    key = stage_key(key, intrinsics=config.intrinsics, own=own, **user_sfm)
     if rec.current("intrinsics", key) and (seq.path / "intrinsics.json").is_file():
         _say(f"3. intrinsics: reusing ({rec.stage('intrinsics')['source']})")
         return seq, key
@@ -314,8 +315,7 @@ def _intrinsics(seq, out: Path, config: RunConfig, rec: RunRecord, key: str):
              f"{DEFAULT_HFOV_DEG:.0f} deg field of view), refined by SfM with the focal length free")
         source = "default from the image size"
         pf, sfm_path = estimate_poses(seq, f"sfm-{VIDEO_PRESET}", out / "work" / "poses_sfm_focal.json",
-                               _sfm_settings("sfm", {"refine_focal": True, "sleeve_rgb": config.sleeve_rgb,
-                                                     **({} if static is None else {"static_filter": static})},
+                               _sfm_settings("sfm", {"refine_focal": True, "sleeve_rgb": config.sleeve_rgb, **user_sfm},
                                              _estimated_masks(rec)), force=True)
         registered = sum(T is not None for T in pf.poses.values())
         cams = (pf.info.get("cameras") or [[]])[0]
